@@ -1,0 +1,301 @@
+"""The typed messages that travel between roles, robots and the simulator (contract).
+
+Every message is a ``msgspec.Struct`` encoded as MessagePack, sent with the zenoh encoding
+``application/msgpack`` and the schema ``<Type>/<version>`` (see :func:`schema_of`). Every message
+carries ``tick`` (the simulation step it derives from, or -1) and ``stamp_ns`` (wall clock of the
+sender, nanoseconds). Units are SI and stated in field names where not obvious; angles are radians,
+counter-clockwise positive; frames are named in the docstrings:
+
+- *field frame*: origin at the centre spot, +x towards the opponent goal of the blue team,
+  +y to the left of +x (the red team attacks -x).
+- *robot frame*: origin at the robot's torso projected on the ground, +x forward, +y left.
+- *camera frame*: like the robot frame but turned by the head pan angle.
+- *odometry frame*: where the robot believed it started; drifts away from the field frame.
+
+To evolve a message, add fields with defaults (old readers ignore them); bump ``VERSION`` only for
+an incompatible change.
+"""
+
+from __future__ import annotations
+
+from typing import ClassVar, Literal
+
+import msgspec
+
+ENCODING = "application/msgpack"
+
+
+class Message(msgspec.Struct, kw_only=True):
+    """Base of every wire message."""
+
+    VERSION: ClassVar[int] = 1
+    tick: int = -1
+    stamp_ns: int = 0
+
+
+def schema_of(cls: type[Message]) -> str:
+    """The zenoh encoding schema of a message type, ``<Type>/<version>``."""
+    return f"{cls.__name__}/{cls.VERSION}"
+
+
+# --- simulator -> robot -------------------------------------------------------------------------
+
+
+class Clock(Message):
+    """``cross/sim/clock``: one simulation tick has been published (lockstep beat)."""
+
+    sim_time_s: float
+    dt_s: float
+    trial: int = 0
+    mode: Literal["lockstep", "realtime"] = "lockstep"
+
+
+Kind = Literal["ball", "robot", "goalpost"]
+
+
+class Detection(msgspec.Struct, kw_only=True):
+    """One object the camera saw, in the camera frame."""
+
+    kind: Kind
+    bearing_rad: float
+    distance_m: float
+    team: str = ""  # robots only: team colour
+    side: int = 0  # goalposts only: +1 left post, -1 right post as seen from the field centre
+
+
+class Camera(Message):
+    """``cross/sim/<team>/<robot>/camera``: the detections of one camera frame."""
+
+    head_pan_rad: float
+    head_tilt_rad: float
+    detections: list[Detection] = []
+
+
+class Imu(Message):
+    """``cross/sim/<team>/<robot>/imu``."""
+
+    yaw_rad: float  # in the odometry frame (gyro-integrated)
+    gyro_z_rps: float
+    fallen: bool = False
+
+
+class Odometry(Message):
+    """``cross/sim/<team>/<robot>/odometry``: dead-reckoned pose in the odometry frame, with drift."""
+
+    x_m: float
+    y_m: float
+    theta_rad: float
+
+
+class Referee(Message):
+    """``cross/sim/referee``: game state and trial outcome."""
+
+    state: Literal["initial", "playing", "finished"]
+    scenario: str = ""
+    seed: int = 0
+    trial: int = 0
+    outcome: Literal["", "goal", "out", "blocked", "timeout", "aborted"] = ""
+    t_outcome_s: float = 0.0
+    attacking_team: str = "blue"
+
+
+class BallState(msgspec.Struct, kw_only=True):
+    x_m: float
+    y_m: float
+    vx_mps: float = 0.0
+    vy_mps: float = 0.0
+
+
+class RobotState(msgspec.Struct, kw_only=True):
+    team: str
+    robot: int
+    x_m: float
+    y_m: float
+    theta_rad: float
+    fallen: bool = False
+
+
+class Truth(Message):
+    """``cross/sim/truth``: ground truth, field frame. For metrics and viewers only: no role reads it."""
+
+    sim_time_s: float
+    ball: BallState
+    robots: list[RobotState] = []
+
+
+# --- robot -> simulator -------------------------------------------------------------------------
+
+
+class Head(Message):
+    """``cross/<team>/<robot>/vision/head``: the wanted head angles."""
+
+    pan_rad: float
+    tilt_rad: float = 0.0
+
+
+class Command(Message):
+    """``cross/<team>/<robot>/control/command``: gait velocities (robot frame) and an optional kick.
+
+    ``kick_speed_mps`` > 0 asks for a kick this tick: the ball leaves at that nominal speed towards
+    ``kick_direction_rad`` (robot frame) if it is in the kick zone.
+    """
+
+    vx_mps: float = 0.0
+    vy_mps: float = 0.0
+    omega_rps: float = 0.0
+    kick_speed_mps: float = 0.0
+    kick_direction_rad: float = 0.0
+    stand_up: bool = False
+
+
+# --- between roles ------------------------------------------------------------------------------
+
+
+class BallPercept(msgspec.Struct, kw_only=True):
+    """The filtered ball, robot frame."""
+
+    x_m: float
+    y_m: float
+    vx_mps: float = 0.0
+    vy_mps: float = 0.0
+    age_s: float = 0.0  # time since it was last seen
+
+
+class RobotPercept(msgspec.Struct, kw_only=True):
+    x_m: float
+    y_m: float
+    team: str = ""
+
+
+class GoalpostPercept(msgspec.Struct, kw_only=True):
+    x_m: float
+    y_m: float
+    side: int = 0
+
+
+class Percepts(Message):
+    """``cross/<team>/<robot>/vision/percepts``: what the robot sees, robot frame."""
+
+    ball: BallPercept | None = None
+    robots: list[RobotPercept] = []
+    goalposts: list[GoalpostPercept] = []
+    head_pan_rad: float = 0.0
+
+
+class Pose(Message):
+    """``cross/<team>/<robot>/localization/pose``: field frame estimate and its spread."""
+
+    x_m: float
+    y_m: float
+    theta_rad: float
+    spread_m: float = 0.0
+    spread_rad: float = 0.0
+
+
+class Action(msgspec.Struct, kw_only=True, omit_defaults=True):
+    """One step of a play: ``walk_to``, ``kick``, ``pass``, ``dribble``, ``turn``, ``wait``,
+    ``search_ball``, with its parameters (a qualitative ``target`` label or a metric one)."""
+
+    action: str
+    target: str = ""
+    x_m: float | None = None
+    y_m: float | None = None
+
+
+class Assignment(msgspec.Struct, kw_only=True):
+    """What a coordinator tells one executor: where to go (its own frame) and what to do."""
+
+    robot: int
+    case: str
+    target: str = ""  # EOPRA_6 label in the executor's frame, e.g. "rf,ft"
+    target_x_m: float | None = None  # field frame, for metric strategies
+    target_y_m: float | None = None
+    actions: list[Action] = []
+
+
+class RetrievalRecord(msgspec.Struct, kw_only=True):
+    """One retrieval, for experiments: which case, how similar, how long it took."""
+
+    case: str
+    time_us: float
+    sim: float = 0.0
+    cost: float = 0.0
+
+
+class TeamState(Message):
+    """``cross/<team>/<robot>/communication/team``: one robot's state on the team channel."""
+
+    team: str
+    robot: int
+    x_m: float = 0.0
+    y_m: float = 0.0
+    theta_rad: float = 0.0
+    ball_seen: bool = False
+    ball_x_m: float = 0.0  # field frame
+    ball_y_m: float = 0.0
+    ball_distance_m: float = float("inf")
+    coordinator: int = -1  # whom this robot believes coordinates
+    case: str = ""
+    assignments: list[Assignment] = []
+    fallen: bool = False
+
+
+class Intent(Message):
+    """``cross/<team>/<robot>/decision/intent``: what the robot means to do now."""
+
+    strategy: str
+    action: Action
+    coordinator: int = -1
+    case: str = ""
+    retrieval: RetrievalRecord | None = None
+
+
+class Motion(Message):
+    """``cross/<team>/<robot>/planning/motion``: desired body motion, robot frame."""
+
+    vx_mps: float = 0.0
+    vy_mps: float = 0.0
+    omega_rps: float = 0.0
+    kick_speed_mps: float = 0.0
+    kick_direction_rad: float = 0.0
+
+
+# --- supervision --------------------------------------------------------------------------------
+
+
+class Heartbeat(Message):
+    """``cross/<team>/<robot>/<role>/heartbeat``: liveness and counters of a node."""
+
+    role: str
+    pid: int
+    inputs: int = 0
+    outputs: int = 0
+    decode_errors: int = 0
+    steps: int = 0
+    step_us_p50: float = 0.0
+    step_us_max: float = 0.0
+    retrievals: list[RetrievalRecord] = []
+
+
+class ProcessStatus(msgspec.Struct, kw_only=True):
+    name: str
+    pid: int | None
+    state: Literal["starting", "running", "backoff", "stopping", "stopped", "exited", "fatal"]
+    uptime_s: float = 0.0
+    restarts: int = 0
+    last_exit: int | None = None
+    heartbeat_age_s: float | None = None
+
+
+class Status(Message):
+    """Reply of the queryable ``cross/manager/<name>/status``."""
+
+    manager: str
+    pid: int
+    processes: list[ProcessStatus] = []
+
+
+ALL: tuple[type[Message], ...] = (
+    Clock, Camera, Imu, Odometry, Referee, Truth, Head, Command, Percepts, Pose, TeamState,
+    Intent, Motion, Heartbeat, Status,
+)

@@ -97,6 +97,9 @@ class Referee(Message):
     outcome: Literal["", "goal", "out", "blocked", "timeout", "aborted"] = ""
     t_outcome_s: float = 0.0
     attacking_team: str = "blue"
+    # Nominal kick-off placements (field frame), as a referee places robots by hand: roles may use
+    # them to initialise localization at a trial's start. The actual poses are perturbed.
+    placements: list["RobotState"] = []
 
 
 class BallState(msgspec.Struct, kw_only=True):

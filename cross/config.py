@@ -1,0 +1,123 @@
+"""Session settings: one Struct, built from a compose section, the environment and flags.
+
+Precedence, lowest first: the defaults below (or the compose file's section), then the
+environment (``CROSS_ZENOH_MODE``, ``CROSS_ZENOH_CONNECT``, ``CROSS_ZENOH_LISTEN``,
+``CROSS_ZENOH_MULTICAST``, ``CROSS_ZENOH_LEASE_S``; endpoint lists are comma-separated), then
+command-line flags (:func:`add_session_flags`). The manager hands its children their settings
+through the environment, so every process of a launch joins the launch's hub.
+
+Local default: a peer on loopback that connects to the hub at ``tcp/127.0.0.1:7447`` and listens
+on a free loopback port (so other peers, told of it by gossip, can link to it directly), with
+multicast scouting off.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+from collections.abc import Mapping
+from typing import Annotated, Literal
+
+import msgspec
+
+HUB = "tcp/127.0.0.1:7447"
+LOOPBACK_ANY_PORT = "tcp/127.0.0.1:0"
+
+Mode = Literal["peer", "client", "router"]
+_MODES = ("peer", "client", "router")
+
+
+class ConfigError(ValueError):
+    """A setting a user gave that cannot be used; the message is one line naming it."""
+
+
+class SessionConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
+    """Everything a zenoh session of this project is opened with."""
+
+    mode: Mode = "peer"
+    listen: list[str] = msgspec.field(default_factory=lambda: [LOOPBACK_ANY_PORT])
+    connect: list[str] = msgspec.field(default_factory=lambda: [HUB])
+    multicast_scouting: bool = False
+    lease_s: Annotated[float, msgspec.Meta(gt=0.1, le=60)] = 1.5
+    metadata: dict[str, str] = {}
+
+
+def _endpoints(text: str) -> list[str]:
+    return [part.strip() for part in text.split(",") if part.strip()]
+
+
+def from_env(base: SessionConfig, environ: Mapping[str, str] | None = None) -> SessionConfig:
+    """``base`` overridden by the ``CROSS_ZENOH_*`` variables of ``environ`` (default: os.environ)."""
+    env = os.environ if environ is None else environ
+    changes: dict[str, object] = {}
+    if (mode := env.get("CROSS_ZENOH_MODE")) is not None:
+        if mode not in _MODES:
+            raise ConfigError(f"CROSS_ZENOH_MODE: {mode!r} is not one of {', '.join(_MODES)}")
+        changes["mode"] = mode
+    if (connect := env.get("CROSS_ZENOH_CONNECT")) is not None:
+        changes["connect"] = _endpoints(connect)
+    if (listen := env.get("CROSS_ZENOH_LISTEN")) is not None:
+        changes["listen"] = _endpoints(listen)
+    if (multicast := env.get("CROSS_ZENOH_MULTICAST")) is not None:
+        if multicast not in ("0", "1"):
+            raise ConfigError(f"CROSS_ZENOH_MULTICAST: {multicast!r}, expected 0 or 1")
+        changes["multicast_scouting"] = multicast == "1"
+    if (lease := env.get("CROSS_ZENOH_LEASE_S")) is not None:
+        try:
+            changes["lease_s"] = float(lease)
+        except ValueError:
+            raise ConfigError(f"CROSS_ZENOH_LEASE_S: {lease!r} is not a number of seconds") from None
+    return validated(msgspec.structs.replace(base, **changes), "environment")
+
+
+def to_env(cfg: SessionConfig) -> dict[str, str]:
+    """The environment variables that make :func:`from_env` give ``cfg`` back (metadata aside)."""
+    return {
+        "CROSS_ZENOH_MODE": cfg.mode,
+        "CROSS_ZENOH_CONNECT": ",".join(cfg.connect),
+        "CROSS_ZENOH_LISTEN": ",".join(cfg.listen),
+        "CROSS_ZENOH_MULTICAST": "1" if cfg.multicast_scouting else "0",
+        "CROSS_ZENOH_LEASE_S": repr(cfg.lease_s),
+    }
+
+
+def add_session_flags(parser: argparse.ArgumentParser) -> None:
+    """Add ``--zenoh-mode``, ``--zenoh-connect`` and ``--zenoh-listen`` (both repeatable)."""
+    group = parser.add_argument_group("zenoh session")
+    group.add_argument("--zenoh-mode", choices=_MODES, help="session mode (default: peer)")
+    group.add_argument(
+        "--zenoh-connect", action="append", metavar="ENDPOINT",
+        help=f"endpoint to connect to, repeatable (default: {HUB})",
+    )
+    group.add_argument(
+        "--zenoh-listen", action="append", metavar="ENDPOINT",
+        help=f"endpoint to listen on, repeatable (default: {LOOPBACK_ANY_PORT})",
+    )
+
+
+def session_config(
+    args: argparse.Namespace,
+    base: SessionConfig | None = None,
+    environ: Mapping[str, str] | None = None,
+    metadata: Mapping[str, str] | None = None,
+) -> SessionConfig:
+    """The settings of a process: ``base``, then the environment, then the flags of ``args``."""
+    cfg = from_env(base or SessionConfig(), environ)
+    changes: dict[str, object] = {}
+    if getattr(args, "zenoh_mode", None):
+        changes["mode"] = args.zenoh_mode
+    if getattr(args, "zenoh_connect", None):
+        changes["connect"] = list(args.zenoh_connect)
+    if getattr(args, "zenoh_listen", None):
+        changes["listen"] = list(args.zenoh_listen)
+    if metadata:
+        changes["metadata"] = {**cfg.metadata, **metadata}
+    return validated(msgspec.structs.replace(cfg, **changes), "command line")
+
+
+def validated(cfg: SessionConfig, origin: str) -> SessionConfig:
+    """``cfg`` after checking its values (``replace`` does not validate); errors name ``origin``."""
+    try:
+        return msgspec.convert(msgspec.to_builtins(cfg), SessionConfig)
+    except msgspec.ValidationError as exc:
+        raise ConfigError(f"{origin}: zenoh settings: {exc}") from None

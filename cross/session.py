@@ -1,0 +1,56 @@
+"""Opening zenoh sessions: the one place that turns a :class:`SessionConfig` into a zenoh config.
+
+Every session of the project is opened here, in a context manager, so it is closed on every exit
+path; pair it with :mod:`cross.shutdown` so SIGTERM leaves through that path too.
+
+Example::
+
+    with open_session(SessionConfig(connect=["tcp/127.0.0.1:7447"])) as session:
+        session.put("cross/blue/1/vision/percepts", encode(msg), encoding=encoding_of(Percepts))
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+from collections.abc import Iterator
+
+import zenoh
+
+from cross.config import ConfigError, SessionConfig
+
+_KEEP_ALIVES_PER_LEASE = 4
+_log_initialised = False
+
+
+def zenoh_config(cfg: SessionConfig) -> zenoh.Config:
+    """The zenoh configuration that ``cfg`` describes."""
+    conf = zenoh.Config()
+    conf.insert_json5("mode", json.dumps(cfg.mode))
+    conf.insert_json5("listen/endpoints", json.dumps(cfg.listen))
+    conf.insert_json5("connect/endpoints", json.dumps(cfg.connect))
+    conf.insert_json5("scouting/multicast/enabled", json.dumps(cfg.multicast_scouting))
+    conf.insert_json5("transport/link/tx/lease", json.dumps(round(cfg.lease_s * 1000)))
+    conf.insert_json5("transport/link/tx/keep_alive", json.dumps(_KEEP_ALIVES_PER_LEASE))
+    if cfg.metadata:
+        conf.insert_json5("metadata", json.dumps(cfg.metadata))
+    return conf
+
+
+@contextlib.contextmanager
+def open_session(cfg: SessionConfig) -> Iterator[zenoh.Session]:
+    """A zenoh session opened with ``cfg``, closed when the block exits, however it exits.
+
+    Raises :class:`ConfigError` (one line) if zenoh refuses the settings, e.g. a port in use.
+    """
+    global _log_initialised
+    if not _log_initialised:
+        # zenoh's own logging stays at errors unless RUST_LOG says otherwise.
+        zenoh.init_log_from_env_or("error")
+        _log_initialised = True
+    try:
+        session = zenoh.open(zenoh_config(cfg))
+    except zenoh.ZError as exc:
+        raise ConfigError(f"zenoh session (listen {cfg.listen}, connect {cfg.connect}): {exc}") from None
+    with session:
+        yield session

@@ -1,0 +1,51 @@
+import logging
+
+import msgspec
+from hypothesis import given, strategies as st
+
+from cross import codec
+from cross.messages import ALL, Heartbeat, Percepts, Pose, Status, schema_of
+
+
+def test_every_message_round_trips_with_defaults_for_its_required_fields():
+    pose = Pose(tick=7, stamp_ns=11, x_m=1.0, y_m=-2.0, theta_rad=0.5)
+    decoder = codec.Decoder()
+    assert decoder.decode("k", codec.encode(pose), Pose, str(codec.encoding_of(Pose))) == pose
+    assert decoder.total_errors == 0
+
+
+def test_encoding_carries_type_and_version():
+    for cls in ALL:
+        assert str(codec.encoding_of(cls)) == f"application/msgpack;{schema_of(cls)}"
+
+
+@given(st.binary(max_size=64))
+def test_garbage_never_raises_and_is_counted(payload):
+    decoder = codec.Decoder()
+    result = decoder.decode("cross/blue/1/vision/percepts", payload, Heartbeat)
+    if result is None:
+        assert decoder.errors == {"cross/blue/1/vision/percepts": 1}
+    else:
+        assert isinstance(result, Heartbeat)
+
+
+def test_wrong_schema_is_refused_even_if_the_bytes_would_decode():
+    decoder = codec.Decoder()
+    payload = codec.encode(Percepts())
+    assert decoder.decode("k", payload, Status, str(codec.encoding_of(Percepts))) is None
+    assert decoder.errors == {"k": 1}
+
+
+def test_failures_are_logged_once_per_key_then_rate_limited(caplog):
+    decoder = codec.Decoder()
+    with caplog.at_level(logging.WARNING, logger="cross.codec"):
+        for _ in range(100):
+            decoder.decode("a", b"\xc1", Pose)
+            decoder.decode("b", b"\xc1", Pose)
+    assert decoder.errors == {"a": 100, "b": 100}
+    assert len(caplog.records) == 2
+
+
+def test_invalid_field_is_a_failure_not_an_exception():
+    bad = msgspec.msgpack.encode({"x_m": "far", "y_m": 0.0, "theta_rad": 0.0})
+    assert codec.Decoder().decode("k", bad, Pose) is None

@@ -1,0 +1,50 @@
+from sim_bridge.experiment.report import markdown, summarise, write
+from sim_bridge.experiment.results import Retrieval, TrialLog, TrialRecord, trial_key
+
+
+def rec(strategy="qcbr", trial=0, outcome="goal", t=10.0, times=(10.0,)):
+    return TrialRecord(scenario="midfield", strategy=strategy, seed=7, trial=trial,
+                       outcome=outcome, t_outcome_s=t,
+                       retrievals=[Retrieval(time_us=x, case="c1") for x in times])
+
+
+def test_log_is_durable_and_refuses_duplicates(tmp_path):
+    log = TrialLog(tmp_path)
+    assert log.append(rec(trial=0))
+    assert not log.append(rec(trial=0, outcome="timeout"))
+    assert log.append(rec(trial=1))
+    again = TrialLog(tmp_path)
+    assert len(again) == 2
+    assert trial_key(rec(trial=1)) in again
+    assert [r.outcome for r in again] == ["goal", "goal"]
+
+
+def test_log_recovers_from_a_torn_last_line(tmp_path):
+    log = TrialLog(tmp_path)
+    log.append(rec(trial=0))
+    with open(log.path, "ab") as f:
+        f.write(b'{"scenario": "midfield", "strat')  # the runner died mid-write
+    again = TrialLog(tmp_path)
+    assert len(again) == 1
+    assert again.append(rec(trial=1))
+    assert len(TrialLog(tmp_path)) == 2
+    assert log.path.read_bytes().count(b"\n") == 2
+
+
+def test_summary_rates_intervals_and_speed_ratio(tmp_path):
+    records = [rec("qcbr", i, "goal" if i < 3 else "timeout", 5.0 + i, (10.0, 12.0)) for i in range(4)]
+    records += [rec("metric", i, "goal" if i < 1 else "out", 8.0, (40.0, 44.0)) for i in range(4)]
+    records += [rec("metric", 9, "aborted", 1.0)]
+    s = summarise(records)
+    by = {r["strategy"]: r for r in s["rows"]}
+    assert by["qcbr"]["goal_rate"] == 0.75 and by["qcbr"]["trials"] == 4
+    assert by["metric"]["trials"] == 4  # the aborted trial is not counted
+    assert by["metric"]["outcomes"]["aborted"] == 1
+    assert by["qcbr"]["ci95"][0] < 0.75 < by["qcbr"]["ci95"][1]
+    assert by["qcbr"]["retrieval_us_median"] == 11.0
+    assert by["qcbr"]["time_to_goal_median_s"] == 6.0
+    (ratio,) = s["speed_ratio"].values()
+    assert ratio == 42.0 / 11.0
+    write(s, tmp_path)
+    assert "| midfield | qcbr |" in (tmp_path / "report.md").read_text()
+    assert "3.8×" in markdown(s)

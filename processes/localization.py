@@ -1,0 +1,258 @@
+"""Localization: Monte-Carlo localization from goalposts and odometry -> field-frame pose.
+
+A particle filter over ``(x, y, theta)``, vectorised with numpy:
+
+- *motion update*: each particle moves by the odometry delta since the previous step, in its own
+  frame, with noise that grows with the distance walked and the angle turned;
+- *measurement update*: each goalpost percept (range and bearing in the robot frame) is scored
+  against the known posts of its side in both goals; the two goals look alike, so a post's best
+  match is taken;
+- *resampling*: low-variance, when the effective sample size drops;
+- *recovery*: augmented MCL (Thrun et al., Probabilistic Robotics §8.3.5) tracks short- and
+  long-term average observation likelihoods; when the short one falls well behind (the robot was
+  kidnapped, or the filter locked onto the wrong place) a share of particles is replaced by poses
+  that explain the current goalposts (sensor resetting, Lenser & Veloso 2000).
+
+Goalposts alone cannot tell a pose from its mirror image through the centre spot; the filter is
+initialised from the referee's kick-off placement, and odometry keeps it on the right side.
+"""
+
+from __future__ import annotations
+
+import math
+
+import msgspec
+import numpy as np
+
+from cross.messages import Odometry, Percepts, Pose, Referee
+from processes.field import GOALPOSTS, HALF_LENGTH_M, HALF_WIDTH_M, relative_motion, wrap_array
+
+_POST_XY = np.array([(x, y) for x, y, _ in GOALPOSTS])
+_POST_SIDE = np.array([side for _, _, side in GOALPOSTS])
+_MARGIN_M = 0.5  # robots may stand a little outside the lines
+
+
+class LocalizationParams(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
+    """Tuning of the particle filter."""
+
+    particles: int = 1000
+    placement_spread_m: float = 0.4  # covers the scenario's perturbation of kick-off poses
+    placement_spread_rad: float = 0.3
+    odometry_trans_ratio: float = 0.1  # translation noise per metre walked
+    odometry_rot_ratio: float = 0.1  # rotation noise per radian turned
+    odometry_rot_per_m: float = 0.05  # rotation noise per metre walked
+    odometry_floor_m: float = 0.003
+    odometry_floor_rad: float = 0.005
+    odometry_jump_m: float = 1.0  # a bigger delta in one step is an odometry reset, not motion
+    range_sigma_ratio: float = 0.15
+    range_sigma_floor_m: float = 0.1
+    bearing_sigma_rad: float = 0.1
+    resample_ess_ratio: float = 0.5
+    alpha_slow: float = 0.05
+    alpha_fast: float = 0.5
+    max_injection: float = 0.5  # at most this share of particles is replaced in one step
+    injection_ratio: float = 0.5  # inject only once the short average is below this share of the long
+    reset_noise_m: float = 0.1
+    reset_noise_rad: float = 0.05
+    cluster_radius_m: float = 0.5  # the estimate is the mean of the best cluster of this radius
+
+
+class Localization:
+    """The localization role as a pure step.
+
+    ``reset(seed, pose)`` starts the filter around ``pose`` (field frame, placement spread), or
+    spread over the whole field when ``pose`` is ``None``. ``step(percepts, odometry, referee)``
+    -> ``Pose``: any input may be ``None`` (not new this step); a referee message announcing a new
+    trial re-initialises the filter from this robot's placement.
+    """
+
+    def __init__(self, team: str, robot: int, params: LocalizationParams | None = None) -> None:
+        self.team, self.robot = team, robot
+        self.p = params or LocalizationParams()
+        self.reset(0)
+
+    def reset(self, seed: int, pose: tuple[float, float, float] | None = None) -> None:
+        self.rng = np.random.default_rng(seed)
+        n = self.p.particles
+        if pose is None:
+            self.particles = np.column_stack([
+                self.rng.uniform(-HALF_LENGTH_M, HALF_LENGTH_M, n),
+                self.rng.uniform(-HALF_WIDTH_M, HALF_WIDTH_M, n),
+                self.rng.uniform(-math.pi, math.pi, n),
+            ])
+        else:
+            self.particles = np.column_stack([
+                self.rng.normal(pose[0], self.p.placement_spread_m, n),
+                self.rng.normal(pose[1], self.p.placement_spread_m, n),
+                wrap_array(self.rng.normal(pose[2], self.p.placement_spread_rad, n)),
+            ])
+        self.weights = np.full(n, 1.0 / n)
+        self.w_slow = 0.0
+        self.w_fast = 0.0
+        self.last_odometry: tuple[float, float, float] | None = None
+        self.trial_key: tuple[int, int] | None = None
+        self.tick = -1
+
+    def step(
+        self,
+        percepts: Percepts | None = None,
+        odometry: Odometry | None = None,
+        referee: Referee | None = None,
+    ) -> Pose:
+        if referee is not None:
+            self._follow_referee(referee)
+        if odometry is not None:
+            self.tick = max(self.tick, odometry.tick)
+            self._motion_update(odometry)
+        if percepts is not None:
+            self.tick = max(self.tick, percepts.tick)
+            if percepts.goalposts:
+                observed = np.array([(g.x_m, g.y_m) for g in percepts.goalposts])
+                sides = np.array([g.side for g in percepts.goalposts])
+                self._measurement_update(observed, sides)
+        return self.estimate()
+
+    # --- the filter -----------------------------------------------------------------------------
+
+    def _follow_referee(self, referee: Referee) -> None:
+        key = (referee.seed, referee.trial)
+        if key == self.trial_key:
+            return
+        mine = [p for p in referee.placements if p.team == self.team and p.robot == self.robot]
+        if not mine:
+            return
+        place = mine[0]
+        self.reset(hash_seed(referee.seed, referee.trial, self.robot),
+                   (place.x_m, place.y_m, place.theta_rad))
+        self.trial_key = key
+
+    def _motion_update(self, odometry: Odometry) -> None:
+        now = (odometry.x_m, odometry.y_m, odometry.theta_rad)
+        before, self.last_odometry = self.last_odometry, now
+        if before is None:
+            return
+        dx, dy, dtheta = relative_motion(before, now)
+        walked = math.hypot(dx, dy)
+        if walked > self.p.odometry_jump_m:
+            return
+        n = len(self.particles)
+        sigma_m = self.p.odometry_trans_ratio * walked + self.p.odometry_floor_m
+        sigma_rad = (self.p.odometry_rot_ratio * abs(dtheta) + self.p.odometry_rot_per_m * walked
+                     + self.p.odometry_floor_rad)
+        ndx = dx + self.rng.normal(0.0, sigma_m, n)
+        ndy = dy + self.rng.normal(0.0, sigma_m, n)
+        ndt = dtheta + self.rng.normal(0.0, sigma_rad, n)
+        theta = self.particles[:, 2]
+        c, s = np.cos(theta), np.sin(theta)
+        self.particles[:, 0] += c * ndx - s * ndy
+        self.particles[:, 1] += s * ndx + c * ndy
+        self.particles[:, 2] = wrap_array(theta + ndt)
+
+    def _log_likelihood(self, particles: np.ndarray, observed: np.ndarray,
+                        sides: np.ndarray) -> np.ndarray:
+        """Per particle, the sum over observed posts of the best-matching post's log-likelihood."""
+        r_obs = np.hypot(observed[:, 0], observed[:, 1])  # (k,)
+        b_obs = np.arctan2(observed[:, 1], observed[:, 0])
+        dx = _POST_XY[None, :, 0] - particles[:, 0, None]  # (n, 4)
+        dy = _POST_XY[None, :, 1] - particles[:, 1, None]
+        r_exp = np.hypot(dx, dy)
+        b_exp = np.arctan2(dy, dx) - particles[:, 2, None]
+        sigma_r = self.p.range_sigma_ratio * r_obs + self.p.range_sigma_floor_m  # (k,)
+        er = (r_exp[:, None, :] - r_obs[None, :, None]) / sigma_r[None, :, None]  # (n, k, 4)
+        eb = wrap_array(b_exp[:, None, :] - b_obs[None, :, None]) / self.p.bearing_sigma_rad
+        ll = -0.5 * (er**2 + eb**2)
+        allowed = (sides[:, None] == 0) | (sides[:, None] == _POST_SIDE[None, :])  # (k, 4)
+        ll = np.where(allowed[None, :, :], ll, -np.inf)
+        return ll.max(axis=2).sum(axis=1)
+
+    def _measurement_update(self, observed: np.ndarray, sides: np.ndarray) -> None:
+        ll = self._log_likelihood(self.particles, observed, sides)
+        # The per-observation geometric mean keeps the averages comparable when more posts are seen.
+        w_avg = float(self.weights @ np.exp(ll / len(observed)))
+        if self.w_slow == 0.0:
+            self.w_slow = self.w_fast = w_avg
+        self.w_slow += self.p.alpha_slow * (w_avg - self.w_slow)
+        self.w_fast += self.p.alpha_fast * (w_avg - self.w_fast)
+
+        w = self.weights * np.exp(ll - ll.max())
+        total = w.sum()
+        self.weights = w / total if total > 0 and np.isfinite(total) else np.full_like(w, 1 / len(w))
+        ratio = self.w_fast / (self.p.injection_ratio * self.w_slow)
+        injection = min(self.p.max_injection, max(0.0, 1.0 - ratio))
+        ess = 1.0 / float(self.weights @ self.weights)
+        if ess < self.p.resample_ess_ratio * len(self.weights) or injection > 0.0:
+            self._resample()
+            self._inject(int(round(injection * len(self.particles))), observed, sides)
+
+    def _resample(self) -> None:
+        n = len(self.weights)
+        positions = (self.rng.random() + np.arange(n)) / n
+        index = np.searchsorted(np.cumsum(self.weights), positions)
+        self.particles = self.particles[np.minimum(index, n - 1)]
+        self.weights = np.full(n, 1.0 / n)
+
+    def _inject(self, count: int, observed: np.ndarray, sides: np.ndarray) -> None:
+        if count == 0:
+            return
+        fresh = self._poses_explaining(count, observed, sides)
+        slots = self.rng.choice(len(self.particles), size=count, replace=False)
+        self.particles[slots] = fresh
+
+    def _poses_explaining(self, count: int, observed: np.ndarray, sides: np.ndarray) -> np.ndarray:
+        """``count`` poses under which the first observed post is where it was seen.
+
+        With a left and a right post in view the pose follows from the pair (one per goal);
+        otherwise the heading is drawn at random and the pose put where that post is seen.
+        """
+        left, right = np.flatnonzero(sides == 1), np.flatnonzero(sides == -1)
+        if len(left) and len(right):
+            a, b = observed[left[0]], observed[right[0]]
+            seen_angle = math.atan2(b[1] - a[1], b[0] - a[0])
+            hypotheses = []
+            for goal in (0, 2):  # GOALPOSTS holds each goal's left post, then its right post
+                pa, pb = _POST_XY[goal], _POST_XY[goal + 1]
+                theta = math.atan2(pb[1] - pa[1], pb[0] - pa[0]) - seen_angle
+                c, s = math.cos(theta), math.sin(theta)
+                hypotheses.append((pa[0] - (c * a[0] - s * a[1]), pa[1] - (s * a[0] + c * a[1]),
+                                   theta))
+            base = np.array(hypotheses)[self.rng.integers(0, 2, count)]
+        else:
+            post = observed[0]
+            candidates = np.flatnonzero((sides[0] == 0) | (_POST_SIDE == sides[0]))
+            chosen = _POST_XY[self.rng.choice(candidates, size=count)]
+            theta = self.rng.uniform(-math.pi, math.pi, count)
+            c, s = np.cos(theta), np.sin(theta)
+            base = np.column_stack([chosen[:, 0] - (c * post[0] - s * post[1]),
+                                    chosen[:, 1] - (s * post[0] + c * post[1]), theta])
+        noise = self.rng.normal(0.0, 1.0, (count, 3)) * [
+            self.p.reset_noise_m, self.p.reset_noise_m, self.p.reset_noise_rad]
+        poses = base + noise
+        poses[:, 0] = np.clip(poses[:, 0], -HALF_LENGTH_M - _MARGIN_M, HALF_LENGTH_M + _MARGIN_M)
+        poses[:, 1] = np.clip(poses[:, 1], -HALF_WIDTH_M - _MARGIN_M, HALF_WIDTH_M + _MARGIN_M)
+        poses[:, 2] = wrap_array(poses[:, 2])
+        return poses
+
+    def estimate(self) -> Pose:
+        """The mean of the densest cluster of particles, with the spread of the whole cloud."""
+        pts, w = self.particles, self.weights
+        seeds = pts[:: max(1, len(pts) // 64)]
+        d2 = ((seeds[:, None, :2] - pts[None, :, :2]) ** 2).sum(axis=2)
+        near = d2 <= self.p.cluster_radius_m**2
+        best = seeds[int(np.argmax(near.astype(float) @ w))]
+        member = ((pts[:, :2] - best[:2]) ** 2).sum(axis=1) <= self.p.cluster_radius_m**2
+        wm = w * member
+        wm = wm / wm.sum()
+        x, y = float(wm @ pts[:, 0]), float(wm @ pts[:, 1])
+        theta = math.atan2(float(wm @ np.sin(pts[:, 2])), float(wm @ np.cos(pts[:, 2])))
+
+        mean_xy = w @ pts[:, :2]
+        spread_m = math.sqrt(float(w @ ((pts[:, :2] - mean_xy) ** 2).sum(axis=1)))
+        resultant = math.hypot(float(w @ np.sin(pts[:, 2])), float(w @ np.cos(pts[:, 2])))
+        spread_rad = math.sqrt(max(0.0, -2.0 * math.log(max(resultant, 1e-12))))
+        return Pose(tick=self.tick, x_m=x, y_m=y, theta_rad=theta,
+                    spread_m=spread_m, spread_rad=spread_rad)
+
+
+def hash_seed(*parts: int) -> int:
+    """A seed derived from several integers (seed, trial, robot), stable across runs."""
+    return int(np.random.SeedSequence([abs(int(p)) for p in parts]).generate_state(1)[0])

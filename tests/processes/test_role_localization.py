@@ -1,0 +1,141 @@
+"""The localization step alone, on seeded synthetic goalpost observations and odometry."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from cross.messages import Odometry, Percepts, GoalpostPercept, Referee, RobotState
+from processes.field import wrap
+from processes.localization import Localization, LocalizationParams
+from processes.vision import Vision
+from role_synthetic import camera_frame
+
+
+def percepts_of(vision: Vision, rng: np.random.Generator, tick: int, pose, pan: float) -> Percepts:
+    percepts, _ = vision.step(camera_frame(rng, tick, pose, pan))
+    return percepts
+
+
+def pose_error(pose, truth) -> tuple[float, float]:
+    return math.hypot(pose.x_m - truth[0], pose.y_m - truth[1]), abs(wrap(pose.theta_rad - truth[2]))
+
+
+def mirrored(truth) -> tuple[float, float, float]:
+    return -truth[0], -truth[1], wrap(truth[2] + math.pi)
+
+
+class Walk:
+    """A robot walking a slow arc with drifting odometry and a scanning head."""
+
+    def __init__(self, seed: int, start) -> None:
+        self.rng = np.random.default_rng(seed)
+        self.truth = np.array(start, dtype=float)
+        self.odometry = np.zeros(3)
+        self.vision = Vision()
+
+    def advance(self, tick: int, v=0.05, omega=0.1) -> tuple[Percepts, Odometry]:
+        dt = 0.05
+        for state, drift in ((self.truth, 1.0), (self.odometry, 1.05)):  # odometry over-reads 5%
+            state[0] += math.cos(state[2]) * v * dt * drift
+            state[1] += math.sin(state[2]) * v * dt * drift
+            state[2] = wrap(state[2] + omega * dt * drift)
+        pan = 1.8 * math.sin(0.15 * tick)
+        percepts = percepts_of(self.vision, self.rng, tick, tuple(self.truth), pan)
+        return percepts, Odometry(tick=tick, x_m=self.odometry[0], y_m=self.odometry[1],
+                                  theta_rad=self.odometry[2])
+
+
+def referee_placing(team: str, robot: int, x: float, y: float, theta: float, trial: int = 0) -> Referee:
+    return Referee(state="initial", seed=7, trial=trial,
+                   placements=[RobotState(team=team, robot=robot, x_m=x, y_m=y, theta_rad=theta)])
+
+
+@pytest.mark.parametrize("seed", [11, 12])
+def test_converges_from_a_perturbed_kickoff_placement(seed: int) -> None:
+    walk = Walk(seed, start=(2.25, 0.3, 0.25))  # the referee put it near (2, 0.5, 0)
+    loc = Localization("blue", 1)
+    first = loc.step(referee=referee_placing("blue", 1, 2.0, 0.5, 0.0))
+    assert pose_error(first, (2.0, 0.5, 0.0))[0] < 0.1
+    assert first.spread_m > 0.3  # it starts as uncertain as the placement
+    for tick in range(200):
+        pose = loc.step(*walk.advance(tick))
+    err_m, err_rad = pose_error(pose, walk.truth)
+    assert err_m < 0.25 and err_rad < 0.15
+    assert pose.spread_m < first.spread_m
+
+
+def test_recovers_from_a_kidnap_within_50_updates() -> None:
+    walk = Walk(5, start=(2.0, 0.5, 0.0))
+    loc = Localization("blue", 1)
+    loc.step(referee=referee_placing("blue", 1, 2.0, 0.5, 0.0))
+    for tick in range(100):
+        pose = loc.step(*walk.advance(tick))
+    assert pose_error(pose, walk.truth)[0] < 0.25
+
+    walk.truth[:] = (2.8, -1.6, 0.6)  # picked up and put down elsewhere: odometry does not know
+    lost = pose_error(loc.step(*walk.advance(100)), walk.truth)[0]
+    assert lost > 1.0
+    recovered_at = None
+    for tick in range(101, 151):
+        pose = loc.step(*walk.advance(tick))
+        # Goalposts alone cannot tell a pose from its mirror through the centre spot.
+        err = min(pose_error(pose, walk.truth)[0], pose_error(pose, mirrored(walk.truth))[0])
+        if err < 0.3:
+            recovered_at = tick
+            break
+    assert recovered_at is not None
+
+
+def test_without_particle_injection_a_kidnap_is_not_recovered() -> None:
+    """The control for the recovery test: plain MCL stays lost, so recovery is the injection's doing."""
+    walk = Walk(5, start=(2.0, 0.5, 0.0))
+    loc = Localization("blue", 1, LocalizationParams(max_injection=0.0))
+    loc.step(referee=referee_placing("blue", 1, 2.0, 0.5, 0.0))
+    for tick in range(100):
+        loc.step(*walk.advance(tick))
+    walk.truth[:] = (2.8, -1.6, 0.6)
+    for tick in range(100, 300):
+        pose = loc.step(*walk.advance(tick))
+    err = min(pose_error(pose, walk.truth)[0], pose_error(pose, mirrored(walk.truth))[0])
+    assert err > 0.5
+
+
+def test_a_new_trial_reinitialises_from_the_placement_and_ignores_other_robots() -> None:
+    loc = Localization("red", 2)
+    loc.reset(3, (0.0, 0.0, 0.0))
+    ref = Referee(state="initial", seed=1, trial=4, placements=[
+        RobotState(team="red", robot=1, x_m=3.0, y_m=0.0, theta_rad=math.pi),
+        RobotState(team="red", robot=2, x_m=-1.0, y_m=2.0, theta_rad=-1.0),
+    ])
+    pose = loc.step(referee=ref)
+    assert pose_error(pose, (-1.0, 2.0, -1.0)) == pytest.approx((0.0, 0.0), abs=0.1)
+    # the same trial announced again (e.g. the playing state) does not throw away what was learnt
+    loc.particles[:, 0] += 0.5
+    again = loc.step(referee=Referee(state="playing", seed=1, trial=4, placements=ref.placements))
+    assert again.x_m == pytest.approx(pose.x_m + 0.5, abs=1e-9)
+
+
+def test_same_seed_gives_the_same_estimate() -> None:
+    def run() -> tuple[float, float, float]:
+        walk = Walk(9, start=(2.0, 0.5, 0.0))
+        loc = Localization("blue", 1)
+        loc.reset(21, (2.0, 0.5, 0.0))
+        for tick in range(50):
+            pose = loc.step(*walk.advance(tick))
+        return pose.x_m, pose.y_m, pose.theta_rad
+    assert run() == run()
+
+
+def test_a_single_post_pulls_the_cloud_onto_a_circle_around_it() -> None:
+    loc = Localization("blue", 1, LocalizationParams(particles=2000))
+    loc.reset(0, None)  # no idea where it is
+    post = Percepts(goalposts=[GoalpostPercept(x_m=2.0, y_m=0.0, side=1)])
+    for _ in range(5):
+        loc.step(percepts=post)
+    # every left post (one per goal) is 2 m away from most particles
+    left = np.array([(4.5, 1.3), (-4.5, -1.3)])
+    d = np.hypot(loc.particles[:, None, 0] - left[None, :, 0], loc.particles[:, None, 1] - left[None, :, 1])
+    assert np.mean(np.abs(d.min(axis=1) - 2.0) < 0.5) > 0.8

@@ -20,6 +20,7 @@ from cross.messages import ENCODING, Message, schema_of
 M = TypeVar("M", bound=Message)
 
 LOG_EVERY_S = 5.0
+_UNSTATED = str(zenoh.Encoding.ZENOH_BYTES)
 
 _encoder = msgspec.msgpack.Encoder()
 _log = logging.getLogger("cross.codec")
@@ -64,9 +65,10 @@ class Decoder:
         """The message of type ``cls`` in ``payload`` received on ``key``, or None if it is not one.
 
         ``encoding`` is the zenoh encoding the payload arrived with, as text; when given it must be
-        the encoding of ``cls`` (schema included), or plain ``application/msgpack``.
+        the encoding of ``cls`` (schema included), plain ``application/msgpack``, or zenoh's default
+        (no encoding stated), and the bytes must then decode as ``cls``.
         """
-        if encoding is not None and encoding != ENCODING and encoding != _encoding_text(cls):
+        if encoding is not None and encoding not in (ENCODING, _UNSTATED) and encoding != _encoding_text(cls):
             self._fail(key, f"encoding {encoding!r}, expected {_encoding_text(cls)!r}")
             return None
         try:

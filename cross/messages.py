@@ -278,6 +278,7 @@ class Heartbeat(Message):
     step_us_p50: float = 0.0
     step_us_max: float = 0.0
     retrievals: list[RetrievalRecord] = []
+    sync_timeouts: int = 0  # steps taken without every synchronised input, after its deadline
 
 
 class ProcessStatus(msgspec.Struct, kw_only=True):

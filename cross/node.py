@@ -1,0 +1,371 @@
+"""The node shell: runs roles' pure ``step`` on zenoh inputs and publishes their outputs.
+
+A **role** is a plain object; the shell owns everything else (session, decoding, rates, heartbeat,
+liveliness, shutdown), so the step runs unchanged alone, in its own process, or with other roles
+in one process sharing one session. The Role protocol:
+
+- ``name``: the role's key chunk (``vision``); the shell declares the liveliness token
+  ``@cross/lv/<team>/<robot>/<name>`` and publishes a :class:`Heartbeat` on
+  ``cross/<team>/<robot>/<name>/heartbeat``.
+- ``inputs``: ``{name: Input(key, type, kind=...)}``. ``kind`` is ``"latest"`` (newest message or
+  None), ``"fifo"`` (list of the messages since the last step), or ``"sync"`` (a dict
+  ``{publisher key: message of tick t - lag}``: before stepping tick ``t`` the shell waits until
+  each expected publisher has delivered it, or ``deadline_s`` passes, which is counted in the
+  heartbeat's ``sync_timeouts`` and logged).
+- ``outputs``: ``{name: Output(key, type)}``.
+- ``trigger``: ``Every(hz)`` (at a rate), or ``OnTick(input)`` (once per message on that input, with
+  that message's tick: the lockstep beat; the step sees the triggering message as that input).
+- ``step(tick, inputs) -> {output name: message}``: pure; returns what to publish now (possibly
+  nothing). Messages whose ``tick`` is -1 get the step's tick, and ``stamp_ns`` 0 gets the clock.
+
+A tiny example role, and how a module makes it runnable as ``python -m mypkg.doubler --team blue
+--robot 1`` and by ``cross.multirole``::
+
+    class Doubler:
+        name = "doubler"
+
+        def __init__(self, ctx: RoleContext):
+            self.inputs = {"odometry": Input(sim_key(ctx.team, ctx.robot, "odometry"), Odometry)}
+            self.outputs = {"pose": Output(data_key(ctx.team, ctx.robot, "doubler", "pose"), Pose)}
+            self.trigger = OnTick("odometry")
+
+        def step(self, tick, inputs):
+            odo = inputs["odometry"]
+            return {"pose": Pose(x_m=2 * odo.x_m, y_m=2 * odo.y_m, theta_rad=odo.theta_rad)}
+
+    def make_role(ctx: RoleContext) -> Doubler:
+        return Doubler(ctx)
+
+    if __name__ == "__main__":
+        raise SystemExit(main(make_role))
+
+Callbacks from zenoh only hand samples to one queue per process; decoding and steps run on the
+main thread, one role at a time, so a role never needs a lock.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import queue
+import statistics
+import sys
+import time
+from collections import deque
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Literal, Protocol
+
+import msgspec
+import zenoh
+
+from cross import keys
+from cross.channels import Fifo, LatestValue, Synchronised
+from cross.codec import Decoder, encode, encoding_of
+from cross.config import ConfigError, SessionConfig, add_session_flags, session_config
+from cross.messages import Heartbeat, Message
+from cross.session import open_session
+from cross.shutdown import Shutdown
+
+HEARTBEAT_PERIOD_S = 0.25
+_IDLE_WAKE_S = 0.05  # how often an idle loop looks at the stop request
+_STEP_TIMES_KEPT = 256
+_log = logging.getLogger("cross.node")
+
+
+@dataclass(frozen=True)
+class Input:
+    """One input of a role (see the module docstring for ``kind``)."""
+
+    key: str
+    type: type[Message]
+    kind: Literal["latest", "fifo", "sync"] = "latest"
+    publishers: tuple[str, ...] = ()  # sync: the concrete keys waited for; default (key,)
+    lag: int = 0  # sync: the step for tick t uses each publisher's message of tick t - lag
+    deadline_s: float = 1.0  # sync: how long a step waits for a late publisher
+    capacity: int = 256  # fifo: messages kept between two steps
+
+
+@dataclass(frozen=True)
+class Output:
+    """One output of a role: where its messages go, and their type."""
+
+    key: str
+    type: type[Message]
+
+
+@dataclass(frozen=True)
+class Every:
+    """Step at a fixed rate."""
+
+    hz: float
+
+
+@dataclass(frozen=True)
+class OnTick:
+    """Step once per message arriving on input ``input``, with that message's tick."""
+
+    input: str
+
+
+class Role(Protocol):
+    name: str
+    inputs: Mapping[str, Input]
+    outputs: Mapping[str, Output]
+    trigger: Every | OnTick
+
+    def step(self, tick: int, inputs: Mapping[str, Any]) -> Mapping[str, Message]: ...
+
+
+@dataclass(frozen=True)
+class RoleContext:
+    """What a role is built from: whose it is, and its parameters from the compose file."""
+
+    team: str
+    robot: int
+    params: Mapping[str, Any] = field(default_factory=dict)
+
+
+RoleFactory = Callable[[RoleContext], Role]
+
+
+class _Node:
+    """One role inside a shell: its channels, publishers, pending steps and counters."""
+
+    def __init__(self, session: zenoh.Session, ctx: RoleContext, role: Role, inbox: queue.SimpleQueue):
+        self.ctx, self.role = ctx, role
+        self._check(role)
+        self.decoder = Decoder(logging.getLogger(f"cross.node.{role.name}"))
+        self.channels: dict[str, LatestValue | Fifo | Synchronised] = {}
+        for name, spec in role.inputs.items():
+            if spec.kind == "sync":
+                self.channels[name] = Synchronised(spec.publishers or (spec.key,), spec.lag)
+            elif spec.kind == "fifo":
+                self.channels[name] = Fifo(spec.capacity)
+            else:
+                self.channels[name] = LatestValue()
+        self.publishers = {
+            name: session.declare_publisher(spec.key, encoding=encoding_of(spec.type), express=True)
+            for name, spec in role.outputs.items()
+        }
+        self.heartbeat = session.declare_publisher(
+            keys.heartbeat_key(ctx.team, ctx.robot, role.name), encoding=encoding_of(Heartbeat)
+        )
+        self.pending: deque[tuple[int, Message, float]] = deque(
+            maxlen=role.inputs[role.trigger.input].capacity
+            if isinstance(role.trigger, OnTick) and role.inputs[role.trigger.input].kind == "fifo"
+            else 1
+        )
+        self.next_due = time.monotonic()
+        self.inputs = self.outputs = self.steps = self.sync_timeouts = 0
+        self.last_tick = -1
+        self.step_us: deque[float] = deque(maxlen=_STEP_TIMES_KEPT)
+        self.step_us_max = 0.0
+        self.subscribers = [
+            session.declare_subscriber(spec.key, self._hand_off(inbox, name))
+            for name, spec in role.inputs.items()
+        ]
+        # Declared last: a live token means the role is listening.
+        self.token = session.liveliness().declare_token(keys.liveliness_key(ctx.team, ctx.robot, role.name))
+
+    @staticmethod
+    def _check(role: Role) -> None:
+        keys.chunk(role.name, "role name")
+        if isinstance(role.trigger, OnTick) and role.trigger.input not in role.inputs:
+            raise ValueError(f"role {role.name}: trigger input {role.trigger.input!r} is not one of its inputs")
+        if isinstance(role.trigger, Every) and not role.trigger.hz > 0:
+            raise ValueError(f"role {role.name}: rate {role.trigger.hz} Hz is not positive")
+
+    def _hand_off(self, inbox: queue.SimpleQueue, name: str) -> Callable[[zenoh.Sample], None]:
+        def on_sample(sample: zenoh.Sample) -> None:
+            inbox.put((self, name, sample))
+
+        return on_sample
+
+    def receive(self, name: str, sample: zenoh.Sample, now: float) -> None:
+        """Decode one sample of input ``name`` into its channel (and the trigger, if it is one)."""
+        spec = self.role.inputs[name]
+        key = str(sample.key_expr)
+        msg = self.decoder.decode(key, sample.payload.to_bytes(), spec.type, str(sample.encoding))
+        if msg is None:
+            return
+        self.inputs += 1
+        self.channels[name].push(key, msg)
+        if isinstance(self.role.trigger, OnTick) and self.role.trigger.input == name:
+            self.pending.append((msg.tick, msg, now))
+
+    def poll(self, now: float) -> float:
+        """Take every step that is due and ready; returns when this node next needs a look."""
+        trigger = self.role.trigger
+        if isinstance(trigger, Every):
+            if now >= self.next_due:
+                self._step(self._tick_of_latest(), None, None)
+                # Skip missed beats rather than bursting to catch up.
+                self.next_due = max(self.next_due + 1.0 / trigger.hz, now)
+            return self.next_due
+        while self.pending:
+            tick, msg, since = self.pending[0]
+            waiting = self._waiting_sync(tick)
+            if waiting:
+                deadline = since + min(self.role.inputs[name].deadline_s for name in waiting)
+                if now < deadline:
+                    return deadline
+                self.sync_timeouts += 1
+                _log.warning(
+                    "%s: stepping tick %d without %s after the sync deadline", self.role.name, tick,
+                    ", ".join(p for name in waiting for p in self.channels[name].missing(tick)),
+                )
+            self.pending.popleft()
+            self._step(tick, trigger.input, msg)
+        return now + _IDLE_WAKE_S
+
+    def _waiting_sync(self, tick: int) -> list[str]:
+        if tick < 0:
+            return []
+        return [
+            name for name, channel in self.channels.items()
+            if isinstance(channel, Synchronised) and not channel.ready(tick)
+        ]
+
+    def _tick_of_latest(self) -> int:
+        ticks = [c.value.tick for c in self.channels.values() if isinstance(c, LatestValue) and c.value]
+        return max(ticks, default=-1)
+
+    def _step(self, tick: int, trigger_input: str | None, trigger_msg: Message | None) -> None:
+        values: dict[str, Any] = {}
+        for name, channel in self.channels.items():
+            if name == trigger_input:
+                values[name] = [trigger_msg] if isinstance(channel, Fifo) else trigger_msg
+            elif isinstance(channel, Synchronised):
+                values[name] = channel.value(tick)
+            elif isinstance(channel, Fifo):
+                values[name] = channel.drain()
+            else:
+                values[name] = channel.value
+        start = time.perf_counter_ns()
+        produced = self.role.step(tick, values)
+        elapsed_us = (time.perf_counter_ns() - start) / 1000.0
+        self.step_us.append(elapsed_us)
+        self.step_us_max = max(self.step_us_max, elapsed_us)
+        self.steps += 1
+        self.last_tick = max(self.last_tick, tick) if tick >= 0 else self.last_tick
+        stamp = time.time_ns()
+        for name, msg in produced.items():
+            if msg.tick == -1:
+                msg.tick = tick
+            if msg.stamp_ns == 0:
+                msg.stamp_ns = stamp
+            self.publishers[name].put(encode(msg))
+            self.outputs += 1
+
+    def beat(self) -> None:
+        """Publish this node's heartbeat."""
+        self.heartbeat.put(
+            encode(
+                Heartbeat(
+                    tick=self.last_tick, stamp_ns=time.time_ns(), role=self.role.name, pid=os.getpid(),
+                    inputs=self.inputs, outputs=self.outputs, decode_errors=self.decoder.total_errors,
+                    steps=self.steps, step_us_p50=statistics.median(self.step_us) if self.step_us else 0.0,
+                    step_us_max=self.step_us_max, sync_timeouts=self.sync_timeouts,
+                )
+            )
+        )
+
+
+def run_roles(
+    session: zenoh.Session,
+    roles: Sequence[tuple[RoleContext, Role]],
+    shutdown: Shutdown,
+    heartbeat_period_s: float = HEARTBEAT_PERIOD_S,
+) -> None:
+    """Run ``roles`` on ``session`` until ``shutdown`` is requested.
+
+    Every role gets its channels, publishers, heartbeat and liveliness token; all share this thread.
+    """
+    inbox: queue.SimpleQueue = queue.SimpleQueue()
+    nodes = [_Node(session, ctx, role, inbox) for ctx, role in roles]
+    next_beat = time.monotonic()
+    while not shutdown:
+        now = time.monotonic()
+        if now >= next_beat:
+            for node in nodes:
+                node.beat()
+            next_beat = now + heartbeat_period_s
+        wake = min([next_beat, now + _IDLE_WAKE_S, *(node.poll(now) for node in nodes)])
+        try:
+            item = inbox.get(timeout=max(0.0, wake - time.monotonic()))
+        except queue.Empty:
+            continue
+        now = time.monotonic()
+        while item is not None:
+            node, name, sample = item
+            node.receive(name, sample, now)
+            try:
+                item = inbox.get_nowait()
+            except queue.Empty:
+                item = None
+
+
+def _param_value(text: str) -> Any:
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError:
+        return text
+
+
+def role_arguments(parser: argparse.ArgumentParser) -> None:
+    """The flags of a role process: ``--team``, ``--robot``, ``--params-json``, ``--param`` and the
+    session flags."""
+    parser.add_argument("--team", required=True, help="team name, e.g. blue")
+    parser.add_argument("--robot", required=True, type=int, help="robot number, e.g. 1")
+    parser.add_argument("--params-json", default="{}", help="the role's parameters as a JSON object")
+    parser.add_argument(
+        "--param", action="append", default=[], metavar="KEY=VALUE",
+        help="one parameter (VALUE read as JSON when it parses, else as text); repeatable",
+    )
+    parser.add_argument("--heartbeat-period-s", type=float, default=HEARTBEAT_PERIOD_S)
+    add_session_flags(parser)
+
+
+def context_from(args: argparse.Namespace) -> RoleContext:
+    """The role context that :func:`role_arguments` flags describe; raises ConfigError if bad."""
+    try:
+        params = json.loads(args.params_json)
+    except json.JSONDecodeError as exc:
+        raise ConfigError(f"--params-json: not JSON ({exc})") from None
+    if not isinstance(params, dict):
+        raise ConfigError("--params-json: expected a JSON object")
+    for item in args.param:
+        name, sep, value = item.partition("=")
+        if not sep or not name:
+            raise ConfigError(f"--param {item!r}: expected KEY=VALUE")
+        params[name] = _param_value(value)
+    keys.team_chunk(args.team)
+    keys.robot_chunk(args.robot)
+    return RoleContext(team=args.team, robot=args.robot, params=params)
+
+
+def serve(roles: Sequence[tuple[RoleContext, Role]], cfg: SessionConfig, heartbeat_period_s: float) -> None:
+    """Open the session of ``cfg``, run ``roles`` on it until SIGINT/SIGTERM, close it."""
+    shutdown = Shutdown().install()
+    with open_session(cfg) as session:
+        run_roles(session, roles, shutdown, heartbeat_period_s)
+
+
+def main(make_role: RoleFactory, argv: Sequence[str] | None = None) -> int:
+    """Command-line entry of a one-role process; returns the exit code (2 for a user error)."""
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    parser = argparse.ArgumentParser(description="Run one role under the cross node shell.")
+    role_arguments(parser)
+    args = parser.parse_args(argv)
+    try:
+        ctx = context_from(args)
+        role = make_role(ctx)
+        cfg = session_config(args, metadata={"team": ctx.team, "robot": str(ctx.robot), "role": role.name})
+        serve([(ctx, role)], cfg, args.heartbeat_period_s)
+    except (ConfigError, keys.KeyChunkError, msgspec.ValidationError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    return 0

@@ -1,0 +1,127 @@
+"""``cross``: launch, inspect and measure the runtime.
+
+Subcommands: ``launch FILE [--set key=value ...] [--single-process]``, ``status [--json]``,
+``echo KEYEXPR [--json] [--count N]``, ``schema``, ``bench transport [--json]``. Other packages
+add subcommands through the entry-point group ``cross.commands``: each entry point is a function
+``register(subparsers)`` that adds a parser and sets its ``run(args) -> int`` default, e.g.::
+
+    [project.entry-points."cross.commands"]
+    experiment = "sim_bridge.cli:register"
+
+User errors (bad files, flags or settings) print one ``error:`` line and exit with code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from importlib.metadata import entry_points
+
+import msgspec
+
+from cross import keys
+from cross.compose import ComposeError
+from cross.config import ConfigError, SessionConfig, add_session_flags, session_config
+from cross.messages import ALL, ENCODING, schema_of
+
+_TOOL_SESSION = SessionConfig(mode="client", listen=[])  # tools join the hub, offer nothing
+
+
+def _launch(args: argparse.Namespace) -> int:
+    from cross import compose, manager
+
+    overrides = list(args.set) + (["run.single_process=true"] if args.single_process else [])
+    return manager.launch(compose.load(args.file, overrides))
+
+
+def _status(args: argparse.Namespace) -> int:
+    from cross import observe
+
+    statuses = observe.query_status(session_config(args, _TOOL_SESSION), args.manager, args.timeout_s)
+    if not statuses:
+        print(f"error: no manager answered on {keys.manager_status_key(args.manager)}", file=sys.stderr)
+        return 1
+    observe.print_status(statuses, args.json)
+    return 0
+
+
+def _echo(args: argparse.Namespace) -> int:
+    from cross import observe
+
+    observe.echo(session_config(args, _TOOL_SESSION), args.keyexpr, args.json, args.count)
+    return 0
+
+
+def _schema(args: argparse.Namespace) -> int:
+    schemas, components = msgspec.json.schema_components(ALL, ref_template="#/$defs/{name}")
+    doc = {
+        "encoding": ENCODING,
+        "messages": {schema_of(cls): ref for cls, ref in zip(ALL, schemas)},
+        "$defs": components,
+    }
+    print(json.dumps(doc, indent=2))
+    return 0
+
+
+def _bench(args: argparse.Namespace) -> int:
+    from cross import bench
+
+    result = bench.transport(args.round_trips)
+    print(json.dumps(result) if args.json else json.dumps(result, indent=2))
+    return 0
+
+
+def parser() -> argparse.ArgumentParser:
+    top = argparse.ArgumentParser(prog="cross", description="The Cross runtime over Zenoh.")
+    sub = top.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("launch", help="run a compose file under the manager")
+    p.add_argument("file", help="compose file (TOML)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a field by dotted path, e.g. run.mode=realtime, trials=5, blue.strategy=qcbr")
+    p.add_argument("--single-process", action="store_true", help="run every role in one process")
+    p.set_defaults(run=_launch)
+
+    p = sub.add_parser("status", help="show the processes of running managers")
+    p.add_argument("--json", action="store_true")
+    p.add_argument("--manager", default="*", help="manager name (default: every manager)")
+    p.add_argument("--timeout-s", type=float, default=2.0)
+    add_session_flags(p)
+    p.set_defaults(run=_status)
+
+    p = sub.add_parser("echo", help="print the messages published on a key expression")
+    p.add_argument("keyexpr")
+    p.add_argument("--json", action="store_true", help="one JSON object per line")
+    p.add_argument("--count", type=int, help="stop after N messages")
+    add_session_flags(p)
+    p.set_defaults(run=_echo)
+
+    p = sub.add_parser("schema", help="print the JSON Schema of every message")
+    p.set_defaults(run=_schema)
+
+    p = sub.add_parser("bench", help="measure the runtime")
+    p.add_argument("what", choices=["transport"])
+    p.add_argument("--json", action="store_true", help="one line of JSON")
+    p.add_argument("--round-trips", type=int, default=2000)
+    p.set_defaults(run=_bench)
+
+    for ep in entry_points(group="cross.commands"):
+        ep.load()(sub)
+    return top
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = parser().parse_args(argv)
+    try:
+        return args.run(args)
+    except (ComposeError, ConfigError, keys.KeyChunkError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,304 @@
+"""Compose files (contract): what a launch runs, as TOML validated by msgspec.
+
+A compose file has a ``[zenoh]`` section (the hub, i.e. the manager's session, which every child
+connects to), a ``[run]`` section (run folder, mode, restart policy), a top-level ``[params]``
+table given to every process, generic ``[[process]]`` entries, and ``[[robots]]`` entries that
+expand into one process per (robot, role) from a module template. Unknown keys, missing fields
+and bad values are refused with one line naming the file and the field (:class:`ComposeError`).
+
+``--set key=value`` overrides any field by dotted path before validation; see :func:`apply_set`.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import tomllib
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import msgspec
+
+from cross import keys
+from cross.config import HUB, LOOPBACK_ANY_PORT, SessionConfig
+
+PositiveSeconds = Annotated[float, msgspec.Meta(gt=0)]
+Chunk = Annotated[str, msgspec.Meta(pattern=r"^[a-z0-9_-]+$")]
+
+
+class ComposeError(ValueError):
+    """A compose file or override that cannot be used; the message is one line."""
+
+
+class Zenoh(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
+    """The hub: the manager's session. Children are peers that connect to ``listen``."""
+
+    mode: Literal["peer", "router"] = "router"
+    listen: list[str] = msgspec.field(default_factory=lambda: [HUB])
+    connect: list[str] = []  # other hubs, e.g. the other robots' managers
+    multicast_scouting: bool = False
+    lease_s: Annotated[float, msgspec.Meta(gt=0.1, le=60)] = 1.5
+    node_listen: list[str] = msgspec.field(default_factory=lambda: [LOOPBACK_ANY_PORT])
+
+
+class Restart(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
+    """How the manager restarts processes (capped exponential backoff, intensity limit)."""
+
+    policy: Literal["on-failure", "always", "never"] = "on-failure"
+    backoff_initial_s: PositiveSeconds = 0.1
+    backoff_cap_s: PositiveSeconds = 5.0
+    max_restarts: Annotated[int, msgspec.Meta(ge=0)] = 5  # within window_s, else FATAL
+    window_s: PositiveSeconds = 30.0
+    stable_after_s: PositiveSeconds = 10.0  # a run this long resets the backoff
+    heartbeat_timeout_s: PositiveSeconds = 1.0
+    startup_grace_s: PositiveSeconds = 15.0  # time allowed before the first heartbeat
+
+
+class Run(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
+    name: Chunk = "cross"  # the manager's name: cross/manager/<name>/status
+    folder: str = "runs"  # each launch writes <folder>/<name>-<time>/
+    mode: Literal["lockstep", "realtime"] = "lockstep"
+    single_process: bool = False
+    stop_timeout_s: PositiveSeconds = 3.0
+    restart: Restart = msgspec.field(default_factory=Restart)
+
+
+class Process(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
+    """A process run as ``python -m <module> --params-json <params> <args>``, or as ``command``."""
+
+    name: Chunk
+    module: str = ""
+    command: list[str] = []  # "{python}" in an item is this interpreter
+    args: list[str] = []
+    params: dict[str, Any] = {}
+    env: dict[str, str] = {}
+    exit_with: bool = False  # its exit 0 ends the launch (like docker compose --exit-code-from)
+    forward_stdout: bool = False  # its stdout lines also go to the manager's stdout
+    heartbeat: bool = True  # it runs a node shell: watch its heartbeat for hangs
+    restart: Literal["on-failure", "always", "never"] | None = None  # default: run.restart.policy
+
+
+class Robots(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
+    """Robots of one team running the same roles: one process per (robot, role)."""
+
+    team: Chunk
+    robots: list[Annotated[int, msgspec.Meta(ge=0)]]
+    roles: list[Chunk]
+    module: str = "processes.{role}"
+    params: dict[str, Any] = {}
+    role_params: dict[str, dict[str, Any]] = {}  # per role, over params
+
+
+class Compose(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
+    zenoh: Zenoh = msgspec.field(default_factory=Zenoh)
+    run: Run = msgspec.field(default_factory=Run)
+    params: dict[str, Any] = {}
+    process: list[Process] = []
+    robots: list[Robots] = []
+
+
+class ProcessSpec(msgspec.Struct, kw_only=True):
+    """One process the manager runs, fully resolved."""
+
+    name: str
+    argv: list[str]
+    env: dict[str, str] = {}
+    exit_with: bool = False
+    forward_stdout: bool = False
+    heartbeat: bool = True
+    restart: Literal["on-failure", "always", "never"] = "on-failure"
+
+
+# --- loading ----------------------------------------------------------------------------------
+
+
+def load(path: str | Path, overrides: list[str] = ()) -> Compose:
+    """The compose file at ``path`` with ``overrides`` (``key=value``) applied, validated."""
+    path = Path(path)
+    try:
+        doc = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ComposeError(f"{path}: no such compose file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ComposeError(f"{path}: cannot be read: {exc}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ComposeError(f"{path}: not valid TOML: {exc}") from None
+    for item in overrides:
+        apply_set(doc, item)
+    try:
+        compose = msgspec.convert(doc, Compose)
+    except msgspec.ValidationError as exc:
+        raise ComposeError(f"{path}: {exc}") from None
+    _check(compose, path)
+    return compose
+
+
+def _check(compose: Compose, path: Path) -> None:
+    names = [p.name for p in compose.process]
+    for i, proc in enumerate(compose.process):
+        if bool(proc.module) == bool(proc.command):
+            raise ComposeError(f"{path}: process {proc.name!r}: give exactly one of `module` and `command` - at `$.process[{i}]`")
+        if names.count(proc.name) > 1:
+            raise ComposeError(f"{path}: process name {proc.name!r} is used twice - at `$.process[{i}].name`")
+    for i, entry in enumerate(compose.robots):
+        try:
+            keys.team_chunk(entry.team)
+        except keys.KeyChunkError as exc:
+            raise ComposeError(f"{path}: {exc} - at `$.robots[{i}].team`") from None
+        if not entry.robots:
+            raise ComposeError(f"{path}: expected at least one robot - at `$.robots[{i}].robots`")
+        if "{role}" not in entry.module and len(entry.roles) > 1:
+            raise ComposeError(f"{path}: several roles need `{{role}}` in the module - at `$.robots[{i}].module`")
+        for role in entry.role_params:
+            if role not in entry.roles:
+                raise ComposeError(f"{path}: {role!r} is not one of this entry's roles - at `$.robots[{i}].role_params`")
+    seen: set[tuple[str, int, str]] = set()
+    for entry in compose.robots:
+        for robot in entry.robots:
+            for role in entry.roles:
+                if (entry.team, robot, role) in seen:
+                    raise ComposeError(f"{path}: {entry.team} robot {robot} runs {role} twice - at `$.robots`")
+                seen.add((entry.team, robot, role))
+
+
+# --- overrides --------------------------------------------------------------------------------
+
+_SECTIONS = ("zenoh", "run", "params", "process", "robots")
+_ARRAY_NAME = {"process": "name", "robots": "team"}
+
+
+def _value(text: str) -> Any:
+    """A TOML value (``5``, ``true``, ``"x"``, ``[1, 2]``), or the text itself when it is not one."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def apply_set(doc: dict[str, Any], item: str) -> None:
+    """Apply one ``--set key=value`` to the parsed (not yet validated) document ``doc``.
+
+    The dotted key is a path into the document. Arrays of tables are addressed by their name:
+    ``process.<name>`` and ``robots.<team>`` (all entries of that team). Two shorthands: a path
+    that starts with a team of ``[[robots]]`` or a ``[[process]]`` name sets that entry's params
+    (``blue.strategy=qcbr`` is ``robots.blue.params.strategy``), and any other path that names no
+    section is a top-level param (``trials=5`` is ``params.trials``). The value is read as TOML
+    when it parses (``5``, ``true``, ``[1, 2]``), else as text.
+    """
+    key, sep, text = item.partition("=")
+    path = [part for part in key.strip().split(".")]
+    if not sep or not all(path):
+        raise ComposeError(f"--set {item!r}: expected KEY=VALUE with a dotted KEY")
+    teams = {entry.get("team") for entry in doc.get("robots", []) if isinstance(entry, dict)}
+    procs = {entry.get("name") for entry in doc.get("process", []) if isinstance(entry, dict)}
+    if path[0] not in _SECTIONS:
+        if path[0] in teams and len(path) > 1:
+            path = ["robots", path[0], "params", *path[1:]]
+        elif path[0] in procs and len(path) > 1:
+            path = ["process", path[0], "params", *path[1:]]
+        else:
+            path = ["params", *path]
+    value = _value(text.strip())
+    for target, rest in _targets(doc, path, item):
+        target[rest] = value
+
+
+def _targets(node: Any, path: list[str], item: str) -> list[tuple[dict[str, Any], str]]:
+    """The (table, key) pairs that ``path`` names under ``node``, creating tables on the way."""
+    if len(path) == 1:
+        if not isinstance(node, dict):
+            raise ComposeError(f"--set {item!r}: {path[0]!r} is not inside a table")
+        return [(node, path[0])]
+    head, rest = path[0], path[1:]
+    if not isinstance(node, dict):
+        raise ComposeError(f"--set {item!r}: {head!r} is not inside a table")
+    if head in _ARRAY_NAME and isinstance(node.get(head), list):
+        entries = node[head]
+        field = _ARRAY_NAME[head]
+        if rest[0].isdigit() and int(rest[0]) < len(entries):
+            chosen = [entries[int(rest[0])]]
+        else:
+            chosen = [e for e in entries if isinstance(e, dict) and e.get(field) == rest[0]]
+        if not chosen:
+            raise ComposeError(f"--set {item!r}: no [[{head}]] entry with {field} {rest[0]!r}")
+        if len(rest) == 1:
+            raise ComposeError(f"--set {item!r}: name a field of the [[{head}]] entry")
+        return [pair for entry in chosen for pair in _targets(entry, rest[1:], item)]
+    child = node.setdefault(head, {})
+    return _targets(child, rest, item)
+
+
+# --- expansion --------------------------------------------------------------------------------
+
+
+def hub_session(compose: Compose) -> SessionConfig:
+    """The manager's session settings."""
+    z = compose.zenoh
+    return SessionConfig(
+        mode=z.mode, listen=list(z.listen), connect=list(z.connect), multicast_scouting=z.multicast_scouting,
+        lease_s=z.lease_s, metadata={"role": "manager", "manager": compose.run.name},
+    )
+
+
+def _reachable(endpoint: str) -> str:
+    """An endpoint a local child can connect to: a wildcard listen address becomes loopback."""
+    for wildcard in ("0.0.0.0", "[::]"):
+        endpoint = endpoint.replace(f"/{wildcard}:", "/127.0.0.1:")
+    return endpoint
+
+
+def node_session(compose: Compose) -> SessionConfig:
+    """The session settings the manager gives its children (peers of the hub)."""
+    z = compose.zenoh
+    return SessionConfig(
+        mode="peer", listen=list(z.node_listen), connect=[_reachable(e) for e in z.listen],
+        multicast_scouting=z.multicast_scouting, lease_s=z.lease_s,
+    )
+
+
+def _role_params(compose: Compose, entry: Robots, role: str) -> dict[str, Any]:
+    return {"mode": compose.run.mode, **compose.params, **entry.params, **entry.role_params.get(role, {})}
+
+
+def role_units(compose: Compose) -> list[dict[str, Any]]:
+    """Every (team, robot, role) of the ``[[robots]]`` entries, with its module and params, in
+    file order: what :mod:`cross.multirole` runs in one process."""
+    return [
+        {"role": role, "module": entry.module.format(role=role), "team": entry.team, "robot": robot,
+         "params": _role_params(compose, entry, role)}
+        for entry in compose.robots
+        for robot in entry.robots
+        for role in entry.roles
+    ]
+
+
+def processes(compose: Compose) -> list[ProcessSpec]:
+    """The processes of a launch in start order: ``[[process]]`` entries, then the roles (one
+    process each, or a single ``roles`` process when ``run.single_process``)."""
+    python = sys.executable
+    policy = compose.run.restart.policy
+    specs = []
+    for proc in compose.process:
+        if proc.module:
+            params = {"mode": compose.run.mode, **compose.params, **proc.params}
+            argv = [python, "-m", proc.module, "--params-json", json.dumps(params), *proc.args]
+        else:
+            argv = [part.replace("{python}", python) for part in proc.command] + list(proc.args)
+        specs.append(ProcessSpec(
+            name=proc.name, argv=argv, env=dict(proc.env), exit_with=proc.exit_with,
+            forward_stdout=proc.forward_stdout, heartbeat=proc.heartbeat, restart=proc.restart or policy,
+        ))
+    units = role_units(compose)
+    if compose.run.single_process and units:
+        specs.append(ProcessSpec(
+            name="roles", argv=[python, "-m", "cross.multirole", "--units-json", json.dumps(units)], restart=policy,
+        ))
+        return specs
+    for unit in units:
+        specs.append(ProcessSpec(
+            name=f"{unit['team']}-{unit['robot']}-{unit['role']}",
+            argv=[python, "-m", unit["module"], "--team", unit["team"], "--robot", str(unit["robot"]),
+                  "--params-json", json.dumps(unit["params"])],
+            restart=policy,
+        ))
+    return specs

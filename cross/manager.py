@@ -1,0 +1,119 @@
+"""The manager: ``cross launch``. Opens the hub session, runs the supervisor, answers status.
+
+The manager's session is the launch's hub (a router on ``tcp/127.0.0.1:7447`` by default); every
+child is a peer that connects to it, learns of the others by gossip and links to them directly.
+The manager spawns children only after its session is open, with ``subprocess`` (which spawns,
+never forks the session), hears their heartbeats and liveliness, and answers the queryable
+``cross/manager/<name>/status`` with a :class:`Status`. SIGINT/SIGTERM stop every child in
+reverse order, then the session closes.
+
+Run folder: ``<run.folder>/<run.name>-<UTC time>/`` holds ``manager.log``, one ``<process>.log``
+per process (appended across restarts) and ``compose.json``, the resolved compose file.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import sys
+import time
+from datetime import datetime, timezone
+from pathlib import Path
+
+import msgspec
+import zenoh
+
+from cross import keys
+from cross.codec import Decoder, encode, encoding_of
+from cross.compose import Compose, hub_session, node_session, processes
+from cross.config import to_env
+from cross.messages import Heartbeat, Status
+from cross.session import open_session
+from cross.shutdown import Shutdown
+from cross.supervisor import Supervisor
+
+WATCH_PERIOD_S = 0.02
+_log = logging.getLogger("cross.manager")
+
+
+def make_run_folder(compose: Compose) -> Path:
+    """A fresh folder for this launch's logs."""
+    stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
+    base = Path(compose.run.folder) / f"{compose.run.name}-{stamp}"
+    folder, n = base, 1
+    while folder.exists():
+        n += 1
+        folder = base.with_name(f"{base.name}-{n}")
+    folder.mkdir(parents=True)
+    return folder
+
+
+def _log_to(folder: Path) -> None:
+    fmt = logging.Formatter("%(asctime)s %(levelname)s %(message)s")
+    log = logging.getLogger("cross")
+    log.setLevel(logging.INFO)
+    for handler in (logging.StreamHandler(sys.stderr), logging.FileHandler(folder / "manager.log")):
+        handler.setFormatter(fmt)
+        log.addHandler(handler)
+
+
+def _token_of(heartbeat_key: str) -> str | None:
+    """The liveliness token of the role that publishes on ``heartbeat_key``."""
+    parts = heartbeat_key.split("/")
+    if len(parts) != 5:
+        return None
+    try:
+        return keys.liveliness_key(parts[1], parts[2], parts[3])
+    except keys.KeyChunkError:
+        return None
+
+
+def launch(compose: Compose) -> int:
+    """Run the launch that ``compose`` describes until SIGINT/SIGTERM or an ``exit_with`` process
+    ends; returns the manager's exit code (0, or the failed ``exit_with`` process's)."""
+    folder = make_run_folder(compose)
+    _log_to(folder)
+    (folder / "compose.json").write_bytes(msgspec.json.format(msgspec.json.encode(compose)))
+    shutdown = Shutdown().install()
+    name = compose.run.name
+    env = {
+        **os.environ, **to_env(node_session(compose)),
+        "CROSS_RUN_FOLDER": str(folder.resolve()), "CROSS_MANAGER": name, "PYTHONUNBUFFERED": "1",
+    }
+    supervisor = Supervisor(processes(compose), compose.run.restart, folder, env,
+                            compose.run.stop_timeout_s, sys.stdout)
+    decoder = Decoder()
+    with open_session(hub_session(compose)) as session:
+        beats = session.declare_subscriber(keys.HEARTBEATS, zenoh.handlers.RingChannel(4096))
+        tokens = session.liveliness().declare_subscriber(
+            keys.LIVELINESS, zenoh.handlers.RingChannel(4096), history=True
+        )
+        status = session.declare_queryable(keys.manager_status_key(name))
+        token = session.liveliness().declare_token(keys.manager_liveliness_key(name))
+        _log.info("manager %s: run folder %s, hub %s", name, folder, ", ".join(compose.zenoh.listen))
+        try:
+            supervisor.start_all()
+            while not shutdown and supervisor.outcome is None:
+                now = time.monotonic()
+                while (sample := beats.try_recv()) is not None:
+                    key = str(sample.key_expr)
+                    beat = decoder.decode(key, sample.payload.to_bytes(), Heartbeat, str(sample.encoding))
+                    if beat is not None and (token_key := _token_of(key)) is not None:
+                        supervisor.heartbeat(beat.pid, token_key, now)
+                while (sample := tokens.try_recv()) is not None:
+                    if sample.kind == zenoh.SampleKind.DELETE:
+                        supervisor.token_lost(str(sample.key_expr), now)
+                supervisor.tick(now)
+                while (query := status.try_recv()) is not None:
+                    reply = Status(stamp_ns=time.time_ns(), manager=name, pid=os.getpid(),
+                                   processes=supervisor.status(time.monotonic()))
+                    query.reply(query.key_expr, encode(reply), encoding=encoding_of(Status))
+                    query.drop()
+                shutdown.wait(WATCH_PERIOD_S)
+        finally:
+            if shutdown.signal is not None:
+                _log.info("manager %s: signal %d: stopping", name, shutdown.signal)
+            supervisor.stop_all()
+            token.undeclare()
+    _log.info("manager %s: done", name)
+    return supervisor.outcome or 0

@@ -26,7 +26,7 @@ class GaitLimits(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     turn_rps: float = 1.0
     forward_accel_mps2: float = 0.4
     side_accel_mps2: float = 0.4
-    turn_accel_rps2: float = 4.0
+    turn_accel_rps2: float = 2.0
     kick_speed_mps: float = 4.0  # the strongest kick
     kick_cone_rad: float = math.radians(30.0)  # kick directions the leg can reach
 
@@ -34,7 +34,7 @@ class GaitLimits(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
 class ControlParams(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     period_s: float = 0.05
     limits: GaitLimits = msgspec.field(default_factory=GaitLimits)
-    kick_recover_s: float = 0.5
+    kick_recover_s: float = 0.6  # the leg swing lasts 0.6 s
     stand_up_settle_s: float = 0.5
 
 

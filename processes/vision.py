@@ -38,8 +38,8 @@ class VisionParams(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     lost_after_s: float = 3.0  # the track is dropped once unseen this long
     track_hold_s: float = 0.6  # the head keeps looking where the ball was for this long
     max_pan_rad: float = math.radians(120.0)
-    pan_rate_rps: float = math.radians(180.0)  # fastest the head is asked to move
-    scan_rate_rps: float = math.radians(90.0)
+    pan_rate_rps: float = math.radians(60.0)  # the head servo's speed: asking for more only lags
+    scan_rate_rps: float = math.radians(60.0)
     tilt_rad: float = 0.0
 
 

@@ -1,0 +1,238 @@
+"""Planning: an intent -> body motion, walking around obstacles, approaching and aligning to kick.
+
+What an :class:`~cross.messages.Action` asks for, and how its target is read:
+
+- ``walk_to``: go to a target and stop there;
+- ``kick`` / ``pass``: approach the ball, line up behind it towards the target, kick (a pass is as
+  strong as the distance needs; a kick is a full shot);
+- ``dribble``: approach and line up the same way, then walk through the ball towards the target;
+- ``turn``: turn on the spot to face the target; ``wait``: stand, facing the ball if it is seen;
+- ``search_ball``: turn on the spot (the head scans meanwhile).
+
+Targets: ``"ball"`` is the ball as seen now; ``"goal"`` (and the default of kicks) is the centre of
+the opponent goal; an EOPRA_6 label (``"rf,ft"``) is a place in the robot's own frame *when the
+action was given*: it is anchored in the odometry frame then, so walking there does not move it;
+``x_m``/``y_m`` are a field-frame point, read through the localization pose.
+
+Obstacles are the robots in the percepts: a repulsive field around each, with a sideways push so
+that an obstacle straight ahead is passed rather than stared at.
+"""
+
+from __future__ import annotations
+
+import math
+
+import msgspec
+
+from cross.messages import Action, Intent, Motion, Odometry, Percepts, Pose
+from processes.field import HALF_LENGTH_M, attack_sign, to_field, to_robot, wrap
+from qcbr.eopra import REGIONS, distance_bounds, parse_label
+
+_FAR_CLASS_M = 0.5  # how far beyond 3 m the open-ended "ft" class is taken to be
+
+
+class PlanningParams(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
+    """Tuning of the planner; speeds are wishes, control enforces the gait limits."""
+
+    walk_speed_mps: float = 0.2
+    side_speed_mps: float = 0.12
+    turn_gain: float = 2.0  # rad/s per rad of heading error
+    position_gain: float = 1.0  # m/s per m of position error, near a target
+    turn_first_rad: float = math.radians(40.0)  # beyond this heading error, turn before walking
+    arrive_m: float = 0.15
+    face_tolerance_rad: float = math.radians(10.0)
+    search_turn_rps: float = 0.6
+    # The kick zone of the simulated foot: ball 0.13-0.35 m ahead, within 30 degrees.
+    kick_distance_m: float = 0.22
+    kick_tolerance_m: float = 0.07
+    kick_bearing_tolerance_rad: float = math.radians(18.0)
+    kick_align_tolerance_rad: float = math.radians(15.0)
+    kick_speed_mps: float = 4.0
+    pass_speed_per_m: float = 0.85  # the simulated ball rolls about 3.6 m from 3 m/s
+    pass_speed_min_mps: float = 0.8
+    ball_clearance_m: float = 0.3  # keep off the ball while going round it
+    obstacle_influence_m: float = 0.9
+    obstacle_radius_m: float = 0.3  # two robot radii and a margin
+    obstacle_gain: float = 0.6
+
+
+class Planning:
+    """The planning role as a pure step.
+
+    ``step(intent, percepts, pose, odometry)`` -> ``Motion``; any input may be ``None`` (none
+    yet). ``team`` fixes which goal is the opponent's.
+    """
+
+    def __init__(self, team: str, params: PlanningParams | None = None) -> None:
+        self.p = params or PlanningParams()
+        self.attack = attack_sign(team)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget anchored targets."""
+        self.anchor_key: tuple[str, str, str] | None = None
+        self.anchor_odom: tuple[float, float] = (0.0, 0.0)
+        self.last_ball: tuple[float, float] | None = None
+
+    def step(
+        self,
+        intent: Intent | None,
+        percepts: Percepts | None,
+        pose: Pose | None,
+        odometry: Odometry | None,
+    ) -> Motion:
+        percepts = percepts or Percepts()
+        if percepts.ball is not None:
+            self.last_ball = (percepts.ball.x_m, percepts.ball.y_m)
+        if intent is None:
+            return Motion()
+        action = intent.action
+        odom = (odometry.x_m, odometry.y_m, odometry.theta_rad) if odometry else (0.0, 0.0, 0.0)
+        field_pose = (pose.x_m, pose.y_m, pose.theta_rad) if pose else None
+        target = self._target(intent, action, percepts, odom, field_pose)
+        ball = (percepts.ball.x_m, percepts.ball.y_m) if percepts.ball else None
+        obstacles = [(r.x_m, r.y_m, self.p.obstacle_radius_m) for r in percepts.robots]
+
+        kind = action.action
+        if kind == "search_ball":
+            side = 1.0 if self.last_ball is None or self.last_ball[1] >= 0 else -1.0
+            return Motion(omega_rps=side * self.p.search_turn_rps)
+        if kind in ("kick", "pass", "dribble"):
+            if ball is None:
+                return Motion(omega_rps=self.p.search_turn_rps)
+            aim = target if target is not None else self._opponent_goal(field_pose)
+            return self._play_ball(kind, ball, aim, obstacles)
+        if kind == "turn" and target is not None:
+            return Motion(omega_rps=self.p.turn_gain * math.atan2(target[1], target[0]))
+        if kind == "walk_to" and target is not None:
+            standoff = self.p.kick_distance_m if action.target == "ball" else 0.0
+            return self._walk_to(target, standoff, obstacles, ball)
+        return self._face(ball)
+
+    # --- targets --------------------------------------------------------------------------------
+
+    def _target(self, intent: Intent, action: Action, percepts: Percepts,
+                odom: tuple[float, float, float],
+                field_pose: tuple[float, float, float] | None) -> tuple[float, float] | None:
+        """The action's target in the robot frame now, or ``None`` if it cannot be placed."""
+        if action.x_m is not None and action.y_m is not None:
+            return to_robot(field_pose, action.x_m, action.y_m) if field_pose else None
+        if action.target == "ball":
+            return (percepts.ball.x_m, percepts.ball.y_m) if percepts.ball else None
+        if action.target == "goal":
+            return self._opponent_goal(field_pose)
+        if not action.target or action.target == "eq":
+            return None
+        key = (intent.case, action.action, action.target)
+        if key != self.anchor_key:
+            self.anchor_key = key
+            self.anchor_odom = to_field(odom, *label_point(action.target))
+        return to_robot(odom, *self.anchor_odom)
+
+    def _opponent_goal(self, field_pose: tuple[float, float, float] | None) -> tuple[float, float] | None:
+        return to_robot(field_pose, self.attack * HALF_LENGTH_M, 0.0) if field_pose else None
+
+    # --- motions --------------------------------------------------------------------------------
+
+    def _walk_to(self, target: tuple[float, float], standoff_m: float,
+                 obstacles: list[tuple[float, float, float]], ball: tuple[float, float] | None) -> Motion:
+        distance = math.hypot(*target)
+        if distance <= standoff_m + self.p.arrive_m:
+            return self._face(ball if ball is not None else target)
+        goal = (target[0] * (1 - standoff_m / distance), target[1] * (1 - standoff_m / distance))
+        direction = self._avoid(goal, obstacles)
+        return self._go(direction, math.hypot(*goal), heading=None)
+
+    def _play_ball(self, kind: str, ball: tuple[float, float], aim: tuple[float, float] | None,
+                   obstacles: list[tuple[float, float, float]]) -> Motion:
+        if aim is None:  # nowhere to aim (no pose yet): kick the way the robot faces
+            aim = (ball[0] + 1.0, ball[1])
+        ux, uy = aim[0] - ball[0], aim[1] - ball[1]
+        aim_distance = math.hypot(ux, uy)
+        if aim_distance < 1e-6:
+            ux, uy, aim_distance = 1.0, 0.0, 1.0
+        ux, uy = ux / aim_distance, uy / aim_distance
+        heading = math.atan2(uy, ux)
+        spot = (ball[0] - ux * self.p.kick_distance_m, ball[1] - uy * self.p.kick_distance_m)
+        spot_distance = math.hypot(*spot)
+        ball_distance = math.hypot(*ball)
+        ball_bearing = math.atan2(ball[1], ball[0])
+
+        lined_up = (spot_distance <= self.p.kick_tolerance_m
+                    and abs(ball_bearing) <= self.p.kick_bearing_tolerance_rad
+                    and abs(heading) <= self.p.kick_align_tolerance_rad)
+        if lined_up and kind != "dribble":
+            speed = (self.p.kick_speed_mps if kind == "kick"
+                     else max(self.p.pass_speed_min_mps, self.p.pass_speed_per_m * aim_distance))
+            return Motion(kick_speed_mps=min(speed, self.p.kick_speed_mps), kick_direction_rad=heading)
+        if lined_up:
+            return Motion(vx_mps=self.p.walk_speed_mps * 0.5, omega_rps=self.p.turn_gain * heading)
+
+        # Behind the ball (on the far side from the aim) the spot is reached directly; otherwise
+        # the ball is one more obstacle, so the robot goes round it instead of pushing it away.
+        behind = (ball[0] * ux + ball[1] * uy) > 0.5 * ball_distance
+        near_spot = spot_distance < 2 * self.p.kick_tolerance_m + 0.1
+        blockers = obstacles if behind or near_spot else obstacles + [(*ball, self.p.ball_clearance_m)]
+        direction = self._avoid(spot, blockers)
+        return self._go(direction, spot_distance, heading=heading if spot_distance < 0.5 else None)
+
+    def _avoid(self, goal: tuple[float, float],
+               obstacles: list[tuple[float, float, float]]) -> tuple[float, float]:
+        """The unit direction to walk: towards ``goal``, bent away from obstacles ``(x, y, radius)``
+        that are near and not behind the robot or beyond the goal."""
+        gd = math.hypot(*goal)
+        if gd < 1e-9:
+            return (0.0, 0.0)
+        dx, dy = goal[0] / gd, goal[1] / gd
+        margin = self.p.obstacle_influence_m - self.p.obstacle_radius_m
+        for ox, oy, radius in obstacles:
+            od = math.hypot(ox, oy)
+            influence = radius + margin
+            if od < 1e-9 or od > influence or od > gd + radius or (ox * dx + oy * dy) < -radius:
+                continue
+            push = self.p.obstacle_gain * (influence - od) / max(od - radius / 2, 0.05)
+            # Pass on the goal's side of the obstacle (to its right when the goal is dead ahead).
+            px, py = -oy / od, ox / od
+            along = px * goal[0] + py * goal[1]
+            side = math.copysign(1.0, along) if abs(along) > 1e-6 else (-1.0 if oy >= 0 else 1.0)
+            dx += push * (-ox / od + 1.5 * side * px)
+            dy += push * (-oy / od + 1.5 * side * py)
+        n = math.hypot(dx, dy)
+        return (dx / n, dy / n) if n > 1e-9 else (0.0, 0.0)
+
+    def _go(self, direction: tuple[float, float], distance_m: float,
+            heading: float | None) -> Motion:
+        """Walk along ``direction``: far, turn towards it and walk forward (a humanoid is fastest
+        forward); near, move omnidirectionally while turning to ``heading`` if one is wanted."""
+        bearing = math.atan2(direction[1], direction[0])
+        speed = min(self.p.walk_speed_mps, self.p.position_gain * distance_m)
+        if heading is None:
+            omega = self.p.turn_gain * bearing
+            if abs(bearing) > self.p.turn_first_rad:
+                return Motion(omega_rps=omega)
+            return Motion(vx_mps=speed * math.cos(bearing),
+                          vy_mps=max(-self.p.side_speed_mps, min(self.p.side_speed_mps, speed * math.sin(bearing))),
+                          omega_rps=omega)
+        return Motion(vx_mps=speed * direction[0], vy_mps=speed * direction[1],
+                      omega_rps=self.p.turn_gain * wrap(heading))
+
+    def _face(self, point: tuple[float, float] | None) -> Motion:
+        if point is None:
+            return Motion()
+        bearing = math.atan2(point[1], point[0])
+        if abs(bearing) <= self.p.face_tolerance_rad:
+            return Motion()
+        return Motion(omega_rps=self.p.turn_gain * bearing)
+
+
+def label_point(label: str) -> tuple[float, float]:
+    """A representative robot-frame point of an EOPRA_6 label: the region's centre direction at
+    the middle of the distance class (``ft``, which is open, half a metre past its bound)."""
+    parsed = parse_label(label)
+    if parsed is None:
+        return (0.0, 0.0)
+    region, distance = parsed
+    lo, hi = distance_bounds(distance)
+    r = lo + _FAR_CLASS_M if math.isinf(hi) else (lo + hi) / 2
+    angle = REGIONS.index(region) * math.pi / 4
+    return r * math.cos(angle), r * math.sin(angle)

@@ -251,6 +251,8 @@ class Intent(Message):
     coordinator: int = -1
     case: str = ""
     retrieval: RetrievalRecord | None = None
+    # A coordinator's instructions to its executors, for the communication role to broadcast.
+    assignments: list[Assignment] = []
 
 
 class Motion(Message):

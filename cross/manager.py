@@ -78,7 +78,8 @@ def launch(compose: Compose) -> int:
     name = compose.run.name
     env = {
         **os.environ, **to_env(node_session(compose)),
-        "CROSS_RUN_FOLDER": str(folder.resolve()), "CROSS_MANAGER": name, "PYTHONUNBUFFERED": "1",
+        "CROSS_RUN_FOLDER": str(folder.resolve()), "CROSS_MANAGER": name,
+        "CROSS_MANAGER_PID": str(os.getpid()), "PYTHONUNBUFFERED": "1",
     }
     supervisor = Supervisor(processes(compose), compose.run.restart, folder, env,
                             compose.run.stop_timeout_s, sys.stdout)

@@ -2,12 +2,18 @@
 
 A process that owns a zenoh session must leave through its ``with`` block so the session
 closes; a signal therefore only sets :attr:`Shutdown.requested`, and the loop returns.
+
+A child of ``cross launch`` (``CROSS_MANAGER_PID`` in its environment) also stops when its
+manager is gone, even if the manager was killed and could not stop it: no orphan outlives a launch.
 """
 
 from __future__ import annotations
 
+import os
 import signal
 import threading
+
+PARENT_CHECK_S = 0.5
 
 
 class Shutdown:
@@ -18,10 +24,20 @@ class Shutdown:
         self.signal: int | None = None
 
     def install(self) -> "Shutdown":
-        """Route SIGINT and SIGTERM to this request (main thread only); returns self."""
+        """Route SIGINT and SIGTERM to this request (main thread only), and watch the manager
+        named by ``CROSS_MANAGER_PID`` if any; returns self."""
         signal.signal(signal.SIGINT, self._on_signal)
         signal.signal(signal.SIGTERM, self._on_signal)
+        manager = os.environ.get("CROSS_MANAGER_PID", "")
+        if manager.isdigit():
+            threading.Thread(target=self._watch_parent, args=(int(manager),), daemon=True).start()
         return self
+
+    def _watch_parent(self, manager_pid: int) -> None:
+        # Once the manager dies, this process is re-parented and getppid() changes.
+        while not self.requested.wait(PARENT_CHECK_S):
+            if os.getppid() != manager_pid:
+                self.requested.set()
 
     def request(self) -> None:
         """Ask every loop watching this request to stop."""

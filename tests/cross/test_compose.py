@@ -1,0 +1,101 @@
+"""Compose files: validation with one clear line, ``--set`` paths, expansion into processes."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from conftest import HERE, child_env
+from cross import compose
+from cross.cli import main
+
+MATCH = HERE / "data" / "match_like.toml"
+
+
+def _argv_params(spec):
+    return json.loads(spec.argv[spec.argv.index("--params-json") + 1])
+
+
+def test_a_match_expands_into_the_simulator_then_one_process_per_robot_role():
+    specs = compose.processes(compose.load(MATCH))
+    assert specs[0].name == "sim" and specs[0].exit_with and specs[0].forward_stdout
+    assert specs[0].argv[1:3] == ["-m", "sim_bridge.bridge"]
+    assert _argv_params(specs[0]) == {"mode": "lockstep", "trials": 10, "scenario": "two_vs_two", "seed": 1}
+    names = [s.name for s in specs[1:]]
+    assert len(names) == 4 * 6 and names[0] == "blue-1-vision" and names[-1] == "red-2-communication"
+    by_name = {s.name: s for s in specs}
+    assert by_name["blue-2-decision"].argv[1:7] == ["-m", "processes.decision", "--team", "blue", "--robot", "2"]
+    assert _argv_params(by_name["red-1-decision"])["strategy"] == "goalie"
+    assert _argv_params(by_name["red-2-control"])["max_speed_mps"] == 0.3
+    assert "max_speed_mps" not in _argv_params(by_name["red-2-vision"])
+
+
+def test_single_process_runs_the_roles_in_one_multirole_process_next_to_the_simulator():
+    specs = compose.processes(compose.load(MATCH, ["run.single_process=true"]))
+    assert [s.name for s in specs] == ["sim", "roles"]
+    units = json.loads(specs[1].argv[specs[1].argv.index("--units-json") + 1])
+    assert len(units) == 24 and units[0]["module"] == "processes.vision"
+
+
+@pytest.mark.parametrize(
+    "item, check",
+    [
+        ("trials=5", lambda c: c.params["trials"] == 5),
+        ("blue.strategy=metric", lambda c: c.robots[0].params["strategy"] == "metric"),
+        ("red.strategy=reactive", lambda c: [r.params["strategy"] for r in c.robots[1:]] == ["reactive"] * 2),
+        ("sim.seed=7", lambda c: c.process[0].params["seed"] == 7),
+        ("run.mode=realtime", lambda c: c.run.mode == "realtime"),
+        ("run.restart.max_restarts=9", lambda c: c.run.restart.max_restarts == 9),
+        ('zenoh.connect=["tcp/10.0.0.2:7447"]', lambda c: c.zenoh.connect == ["tcp/10.0.0.2:7447"]),
+        ("robots.blue.robots=[1]", lambda c: c.robots[0].robots == [1]),
+        ("process.sim.exit_with=false", lambda c: c.process[0].exit_with is False),
+        ("robots.2.params.strategy=x", lambda c: c.robots[2].params["strategy"] == "x"),
+        ("label=a b", lambda c: c.params["label"] == "a b"),
+    ],
+)
+def test_set_overrides_the_field_its_dotted_path_names(item, check):
+    assert check(compose.load(MATCH, [item]))
+
+
+@pytest.mark.parametrize(
+    "text, field",
+    [
+        ("[run]\nnmae = 'x'\n", "`$.run`"),  # unknown key
+        ("[[robots]]\nteam = 'blue'\nroles = ['vision']\n", "robots"),  # missing field
+        ("[run]\nmode = 'turbo'\n", "`$.run.mode`"),  # bad value
+        ("[run.restart]\nmax_restarts = -1\n", "`$.run.restart.max_restarts`"),
+        ("[[process]]\nname = 'sim'\n", "`$.process[0]`"),  # neither module nor command
+        ("[[robots]]\nteam = 'sim'\nrobots = [1]\nroles = ['vision']\n", "`$.robots[0].team`"),
+        ("[[robots]]\nteam = 'blue'\nrobots = [1]\nroles = ['a', 'b']\nmodule = 'x'\n", "`$.robots[0].module`"),
+        ("[[robots]]\nteam = 'Blue'\nrobots = [1]\nroles = ['vision']\n", "`$.robots[0].team`"),
+        ("[run\n", "not valid TOML"),
+    ],
+)
+def test_a_bad_compose_file_is_one_line_naming_file_and_field_with_exit_code_2(tmp_path, capsys, text, field):
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    assert main(["launch", str(path), "--set", f'run.folder="{tmp_path}/runs"']) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith(f"error: {path}") and field in err
+    assert not (tmp_path / "runs").exists()
+
+
+@pytest.mark.parametrize(
+    "item, words",
+    [("novalue", "KEY=VALUE"), ("process.nosuch.module=x", "no [[process]] entry"), ("run.name.x=1", "not inside a table")],
+)
+def test_a_bad_set_is_one_line(capsys, item, words):
+    assert main(["launch", str(MATCH), "--set", item]) == 2
+    assert words in capsys.readouterr().err
+
+
+def test_the_cli_exits_2_without_a_traceback_for_a_missing_file(tmp_path):
+    done = subprocess.run(
+        [sys.executable, "-m", "cross.cli", "launch", str(tmp_path / "none.toml")],
+        env=child_env(), capture_output=True, text=True, timeout=60,
+    )
+    assert done.returncode == 2
+    assert done.stderr == f"error: {tmp_path / 'none.toml'}: no such compose file\n"

@@ -31,8 +31,8 @@ GROUND_FRICTION = 0.8  # artificial turf against the ball
 BALL_RADIUS_M = 0.07
 BALL_MASS_KG = 0.205
 BALL_LATERAL_FRICTION = 0.8
-# measured: a 3 m/s ball rolls about 3.6 m and stops after about 3.3 s (test band 2.5-5 m)
-BALL_ROLLING_FRICTION = 0.008
+# measured: a ball set rolling at 1, 3, 4 m/s stops after 0.4, 3.7, 6.7 m (2.5 s at 3 m/s; test band 2.5-5 m)
+BALL_ROLLING_FRICTION = 0.015
 BALL_SPINNING_FRICTION = 0.001
 BALL_RESTITUTION = 0.5
 
@@ -64,7 +64,7 @@ KICK_ZONE_MIN_M = ROBOT_RADIUS_M  # ball centre distance from the robot axis, in
 KICK_ZONE_MAX_M = ROBOT_RADIUS_M + BALL_RADIUS_M + 0.15  # the foot reaches 15 cm past the ball's contact
 KICK_ZONE_HALF_ANGLE_RAD = math.radians(30)
 KICK_DIRECTION_LIMIT_RAD = math.radians(60)  # directions further to the side are clipped
-KICK_SPEED_MAX_MPS = 4.0  # rolls about 6 m
+KICK_SPEED_MAX_MPS = 4.0  # rolls about 6.7 m
 KICK_DURATION_S = 0.6  # the leg swing; the robot does not walk meanwhile
 KICK_CONTACT_S = 0.25  # when in the swing the foot meets the ball
 KICK_SPEED_NOISE = 0.10  # relative strength error (σ)

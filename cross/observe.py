@@ -19,7 +19,10 @@ from cross.session import open_session
 from cross.shutdown import Shutdown
 
 _BY_SCHEMA: dict[str, type[Message]] = {schema_of(cls): cls for cls in ALL}
-_COLUMNS = ("name", "pid", "state", "uptime_s", "restarts", "last_exit", "heartbeat_age_s")
+_COLUMNS = {
+    "name": "name", "pid": "pid", "state": "state", "uptime_s": "uptime s", "restarts": "restarts",
+    "last_exit": "last exit", "heartbeat_age_s": "heartbeat age s",
+}
 
 
 def query_status(cfg: SessionConfig, manager: str = "*", timeout_s: float = 2.0) -> list[Status]:
@@ -44,11 +47,12 @@ def print_status(statuses: list[Status], as_json: bool, out: IO[str] = sys.stdou
     from rich.console import Console
     from rich.table import Table
 
-    console = Console(file=out)
+    # A pipe gets whole names rather than a table folded to 80 columns.
+    console = Console(file=out, width=None if out.isatty() else 160)
     for status in statuses:
         table = Table(title=f"manager {status.manager} (pid {status.pid})")
-        for column in _COLUMNS:
-            table.add_column(column)
+        for header in _COLUMNS.values():
+            table.add_column(header, no_wrap=True)
         for proc in status.processes:
             row = msgspec.structs.asdict(proc)
             table.add_row(*("-" if row[c] is None else str(row[c]) for c in _COLUMNS))

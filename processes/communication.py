@@ -26,9 +26,21 @@ from cross.messages import Imu, Intent, Percepts, Pose, TeamState
 from processes.field import to_field
 
 
+BALL_FRESH_S = 1.0  # a ball percept older than this is not reported as seen
+
+
+def seen_ball_distance_m(percepts: Percepts | None, fresh_s: float = BALL_FRESH_S) -> float:
+    """How far the robot sees the ball, ``inf`` if it does not see it (recently enough): the
+    claim a robot makes on the team channel and in the coordinator election."""
+    ball = percepts.ball if percepts is not None else None
+    if ball is None or ball.age_s > fresh_s:
+        return math.inf
+    return math.hypot(ball.x_m, ball.y_m)
+
+
 class CommunicationParams(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     every_ticks: int = 1  # send on ticks divisible by this
-    ball_fresh_s: float = 1.0  # a ball percept older than this is not reported as seen
+    ball_fresh_s: float = BALL_FRESH_S
 
 
 class Communication:
@@ -50,10 +62,11 @@ class Communication:
                           fallen=bool(imu and imu.fallen))
         if pose is not None:
             state.x_m, state.y_m, state.theta_rad = pose.x_m, pose.y_m, pose.theta_rad
-        ball = percepts.ball if percepts is not None else None
-        if ball is not None and ball.age_s <= self.p.ball_fresh_s:
+        distance = seen_ball_distance_m(percepts, self.p.ball_fresh_s)
+        if math.isfinite(distance):
+            ball = percepts.ball
             state.ball_seen = True
-            state.ball_distance_m = math.hypot(ball.x_m, ball.y_m)
+            state.ball_distance_m = distance
             if pose is not None:
                 state.ball_x_m, state.ball_y_m = to_field(
                     (pose.x_m, pose.y_m, pose.theta_rad), ball.x_m, ball.y_m)

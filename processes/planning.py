@@ -40,6 +40,7 @@ class PlanningParams(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     position_gain: float = 1.0  # m/s per m of position error, near a target
     turn_first_rad: float = math.radians(40.0)  # beyond this heading error, turn before walking
     arrive_m: float = 0.15
+    omni_within_m: float = 0.6  # nearer than this, walk omnidirectionally instead of turning first
     face_tolerance_rad: float = math.radians(10.0)
     search_turn_rps: float = 0.6
     # The kick zone of the simulated foot: ball 0.13-0.35 m ahead, within 30 degrees.
@@ -141,7 +142,12 @@ class Planning:
             return self._face(ball if ball is not None else target)
         goal = (target[0] * (1 - standoff_m / distance), target[1] * (1 - standoff_m / distance))
         direction = self._avoid(goal, obstacles)
-        return self._go(direction, math.hypot(*goal), heading=None)
+        remaining = math.hypot(*goal)
+        if remaining > self.p.omni_within_m:
+            return self._go(direction, remaining, heading=None)
+        # Close: side-step and back up as needed while keeping the ball (or the target) in front.
+        look = ball if ball is not None else target
+        return self._go(direction, remaining, heading=math.atan2(look[1], look[0]))
 
     def _play_ball(self, kind: str, ball: tuple[float, float], aim: tuple[float, float] | None,
                    obstacles: list[tuple[float, float, float]]) -> Motion:

@@ -1,0 +1,129 @@
+"""Decision: the strategy, chosen by name, and the coordinator election that attackers share.
+
+Each step builds a :class:`Situation` (own percepts and pose, the teammates heard from, the
+elected coordinator and this robot's assignment from it) and asks the strategy for an intent.
+
+- Attacking strategies (``reactive``, ``qcbr``, ``metric``) elect a coordinator among teammates
+  (:mod:`processes.election`). Every robot uses its own claim of the previous tick, the age its
+  teammates' claims have when they arrive, so all robots decide on the same claims.
+- Opponent strategies (``goalie``, ``defender``) play alone.
+
+A new trial announced by the referee resets the strategy and the election.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Iterable, Mapping
+from typing import Any
+
+import msgspec
+
+from cross.config import ConfigError
+from cross.messages import Assignment, Imu, Intent, Percepts, Pose, Referee, TeamState
+from processes.communication import TeamBoard, seen_ball_distance_m
+from processes.election import Claim, Election
+from processes.strategies.defender import Defender, DefenderParams
+from processes.strategies.goalie import Goalie, GoalieParams
+from processes.strategies.reactive import Reactive, ReactiveParams
+from processes.strategies.situation import Situation
+
+TEAM_STRATEGIES = ("qcbr", "metric", "reactive")
+SOLO_STRATEGIES = ("goalie", "defender")
+
+
+class DecisionParams(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
+    period_s: float = 0.05
+    teammate_timeout_s: float = 2.0
+    hysteresis_m: float = 0.3
+    strategy: dict[str, Any] = {}  # the chosen strategy's own parameters
+
+
+def _reactive(params: Mapping[str, Any]) -> Reactive:
+    return Reactive(msgspec.convert(params, ReactiveParams))
+
+
+def _goalie(params: Mapping[str, Any]) -> Goalie:
+    return Goalie(msgspec.convert(params, GoalieParams))
+
+
+def _defender(params: Mapping[str, Any]) -> Defender:
+    return Defender(msgspec.convert(params, DefenderParams))
+
+
+FACTORIES: dict[str, Callable[[Mapping[str, Any]], Any]] = {
+    "reactive": _reactive, "goalie": _goalie, "defender": _defender,
+}
+
+
+def make_strategy(name: str, params: Mapping[str, Any] | None = None):
+    """The strategy called ``name``; an unknown name or bad parameters raise ConfigError."""
+    factory = FACTORIES.get(name)
+    if factory is None:
+        raise ConfigError(f"strategy {name!r} is unknown: expected one of {'|'.join(FACTORIES)}")
+    try:
+        return factory(params or {})
+    except msgspec.ValidationError as exc:
+        raise ConfigError(f"strategy {name!r} parameters: {exc}") from None
+
+
+class Decision:
+    """The decision role as a pure step.
+
+    ``step(tick, percepts, pose, team, referee, imu)`` -> ``Intent``. ``team`` is the
+    team-channel messages received since the last step (any team, any robot: the board keeps the
+    relevant ones); ``referee`` the latest referee message, ``None`` meaning play (no referee in a
+    test); ``imu`` tells whether this robot is down.
+    """
+
+    def __init__(self, team: str, robot: int, strategy: str,
+                 params: DecisionParams | None = None) -> None:
+        self.team, self.robot = team, robot
+        self.p = params or DecisionParams()
+        self.strategy = make_strategy(strategy, self.p.strategy)
+        self.board = TeamBoard(team, robot, self.p.teammate_timeout_s, self.p.period_s)
+        self.election = Election(self.p.hysteresis_m) if strategy in TEAM_STRATEGIES else None
+        self.reset()
+
+    def reset(self) -> None:
+        self.strategy.reset()
+        if self.election is not None:
+            self.election.reset()
+        self.board.latest.clear()
+        self.own_claim: Claim | None = None
+        self.trial_key: tuple[int, int] | None = None
+
+    def step(self, tick: int, percepts: Percepts | None, pose: Pose | None,
+             team: Iterable[TeamState] = (), referee: Referee | None = None,
+             imu: Imu | None = None) -> Intent:
+        if referee is not None and (referee.seed, referee.trial) != self.trial_key:
+            self.reset()
+            self.trial_key = (referee.seed, referee.trial)
+        self.board.update(team)
+        teammates = self.board.teammates(tick)
+        percepts = percepts or Percepts()
+
+        coordinator = -1
+        if self.election is not None:
+            claims = [Claim(t.robot, t.ball_distance_m if t.ball_seen else math.inf, t.fallen) for t in teammates]
+            claims.append(self.own_claim or Claim(self.robot))
+            coordinator = self.election.step(claims)
+        # The claim teammates will see from this robot next tick, made by the same rule.
+        self.own_claim = Claim(self.robot, seen_ball_distance_m(percepts), bool(imu and imu.fallen))
+
+        situation = Situation(
+            team=self.team, robot=self.robot, tick=tick,
+            playing=referee is None or referee.state == "playing",
+            percepts=percepts, pose=pose, teammates=teammates, coordinator=coordinator,
+            assignment=self._assignment(teammates, coordinator),
+        )
+        chosen = self.strategy.decide(situation)
+        chosen.coordinator = coordinator
+        return chosen
+
+    def _assignment(self, teammates: list[TeamState], coordinator: int) -> Assignment | None:
+        """What the coordinator last told this robot, if anything."""
+        for t in teammates:
+            if t.robot == coordinator:
+                return next((a for a in t.assignments if a.robot == self.robot), None)
+        return None

@@ -1,0 +1,94 @@
+"""DistQ, SimQ and CostQ of one case against a problem, with the matching of objects (PAPER.md §2).
+
+- DistQ = sum of CND distances over the teammates, the ball and the opponents.
+- SimQ = (CND_MAX_DIST * n - DistQ) / (CND_MAX_DIST * n), with n = teammates + 1 + opponents.
+- CostQ = the teammates' part of DistQ (only robots we control can be moved).
+
+*Matching* pairs problem objects with case slots within each kind: ``fixed`` by index (the paper
+literally), ``best`` by the assignment that minimises the kind's distance, trying every one (at most
+4! per kind); ties go to the first permutation in :func:`itertools.permutations` order. The ball is
+one object and always plays the ball.
+"""
+
+from __future__ import annotations
+
+from itertools import permutations
+from typing import Sequence
+
+import msgspec
+
+from qcbr.cases import Problem
+from qcbr.cnd import CND_MAX_DIST, distance_matrix
+from qcbr.eopra import LABEL_INDEX
+from qcbr.errors import QcbrError
+
+MATCHINGS = ("best", "fixed")
+
+
+class Assignment(msgspec.Struct, frozen=True):
+    """Which problem object plays each case slot: ``teammates[s]`` is the problem teammate (index
+    into ``problem.teammates``) that takes the place of the case's teammate ``s``; likewise for
+    ``opponents``."""
+
+    teammates: tuple[int, ...]
+    opponents: tuple[int, ...]
+
+
+class Score(msgspec.Struct, frozen=True):
+    """How one case compares with a problem."""
+
+    dist: int
+    cost: int
+    sim: float
+    assignment: Assignment
+
+
+def check_matching(matching: str) -> str:
+    """``matching`` if it is ``best`` or ``fixed``; otherwise a QcbrError."""
+    if matching not in MATCHINGS:
+        raise QcbrError(f"unknown matching {matching!r}: expected one of {'|'.join(MATCHINGS)}")
+    return matching
+
+
+def object_count(problem: Problem) -> int:
+    """n = v + u: the teammates, the ball and the opponents."""
+    return len(problem.teammates) + 1 + len(problem.opponents)
+
+
+def simq(dist: int, n_objects: int) -> float:
+    """SimQ from DistQ for ``n_objects`` objects; 1 exactly when DistQ is 0."""
+    top = CND_MAX_DIST * n_objects
+    return (top - dist) / top
+
+
+def match_kind(
+    problem_labels: Sequence[str], case_labels: Sequence[str], matching: str
+) -> tuple[int, tuple[int, ...]]:
+    """The distance of one kind of objects and its assignment (``assignment[s]`` plays case slot s).
+
+    Both sequences must have the same length.
+    """
+    d = distance_matrix()
+    p = [LABEL_INDEX[x] for x in problem_labels]
+    c = [LABEL_INDEX[x] for x in case_labels]
+    identity = tuple(range(len(c)))
+    candidates = (identity,) if matching == "fixed" else permutations(identity)
+    best: tuple[int, tuple[int, ...]] | None = None
+    for perm in candidates:
+        total = sum(int(d[p[perm[s]], c[s]]) for s in range(len(c)))
+        if best is None or total < best[0]:
+            best = (total, tuple(perm))
+    assert best is not None
+    return best
+
+
+def score(problem: Problem, case_problem: Problem, matching: str = "best") -> Score:
+    """DistQ, CostQ, SimQ and the assignment of a case's problem against ``problem`` (same shape)."""
+    if problem.shape != case_problem.shape:
+        raise QcbrError(f"a problem of shape {problem.shape} cannot be compared with a case of "
+                        f"shape {case_problem.shape} (teammates, opponents)")
+    cost, mates = match_kind(problem.teammates, case_problem.teammates, matching)
+    opp, opps = match_kind(problem.opponents, case_problem.opponents, matching)
+    dist = cost + int(distance_matrix()[LABEL_INDEX[problem.ball], LABEL_INDEX[case_problem.ball]]) + opp
+    return Score(dist=dist, cost=cost, sim=simq(dist, object_count(problem)),
+                 assignment=Assignment(teammates=mates, opponents=opps))

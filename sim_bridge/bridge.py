@@ -1,0 +1,363 @@
+"""The bridge process: plays trials of a scenario and talks to the robots' roles over zenoh.
+
+Each tick it publishes, for every present robot, ``cross/sim/<team>/<robot>/{camera,imu,odometry}``,
+then ``cross/sim/truth``, ``cross/sim/referee`` and last ``cross/sim/clock`` (the beat); it takes
+``cross/<team>/<robot>/control/command`` and ``cross/<team>/<robot>/vision/head``.
+
+- **lockstep**: physics steps once every present robot's command for the tick (``tick`` at least
+  the tick of the sensors) has arrived, or when ``--tick-deadline-s`` passes; a missed deadline is
+  counted, logged and reported in the trial's result line, and the late robot keeps its last
+  command. With all commands in time, a seed gives the same trajectory on every run.
+- **realtime**: physics steps at wall-clock rate with the latest command of each robot.
+
+A command's kick is used once: a robot whose command is reused (late, or realtime between
+commands) walks on but does not kick again. At start-up the bridge re-publishes the first tick
+until every present robot has answered once or ``--startup-timeout-s`` passes, so roles may start
+after it. After the trials it has printed one JSON line per trial on stdout (``scenario``,
+``seed``, ``trial``, ``outcome``, ``t_outcome_s``, ``deadline_misses`` and the ``--tag`` pairs)
+and exits 0; SIGINT/SIGTERM abort the running trial (the referee says ``aborted``), close the
+session and exit 0. User errors print one ``error:`` line and exit 2::
+
+    python -m sim_bridge.bridge --scenario midfield --seed 1 --trials 10 --mode lockstep \\
+        --absent red/1 --vision-noise 1.5 --record-dir runs/truth --tag strategy=qcbr
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import logging
+import queue
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TextIO
+
+import msgspec
+
+from cross import keys
+from cross.codec import Decoder, encode, encoding_of
+from cross.config import ConfigError, add_session_flags, session_config
+from cross.messages import Camera, Clock, Command, Head, Imu, Message, Odometry, Referee, Truth
+from cross.session import open_session
+from cross.shutdown import Shutdown
+from sim_bridge.constants import CONTROL_DT_S
+from sim_bridge.recording import Header, TruthRecorder, recording_path
+from sim_bridge.scenario import Scenario, ScenarioError, load_scenario
+from sim_bridge.trial import Observation, Trial
+
+RESULT_FIELDS = ("scenario", "seed", "trial", "outcome", "t_outcome_s", "deadline_misses")
+_WAKE_S = 0.1  # the longest a wait goes without looking at the stop request
+_STARTUP_REPUBLISH_S = 0.25
+_MISSES_LOGGED_IN_FULL = 10
+
+_log = logging.getLogger("sim_bridge.bridge")
+
+
+class UsageError(Exception):
+    """A flag that cannot be used; one line for the user."""
+
+
+@dataclass
+class Commands:
+    """The newest command and head of every robot, and which commands have already been used."""
+
+    robots: list[str]
+    latest: dict[str, Command] = field(default_factory=dict)
+    heads: dict[str, Head] = field(default_factory=dict)
+    _used: set[str] = field(default_factory=set)
+
+    def put_command(self, robot: str, command: Command) -> None:
+        held = self.latest.get(robot)
+        if held is None or command.tick >= held.tick:
+            self.latest[robot] = command
+            self._used.discard(robot)
+
+    def put_head(self, robot: str, head: Head) -> None:
+        held = self.heads.get(robot)
+        if held is None or head.tick >= held.tick:
+            self.heads[robot] = head
+
+    def missing(self, tick: int) -> list[str]:
+        """Robots whose newest command is older than ``tick``."""
+        return [r for r in self.robots if r not in self.latest or self.latest[r].tick < tick]
+
+    def take(self) -> dict[str, Command]:
+        """The commands to step with: each robot's newest, without its kick if already used."""
+        taken = {}
+        for robot, command in self.latest.items():
+            if robot in self._used and command.kick_speed_mps > 0:
+                command = msgspec.structs.replace(command, kick_speed_mps=0.0)
+            taken[robot] = command
+            self._used.add(robot)
+        return taken
+
+
+@dataclass(frozen=True)
+class Options:
+    scenario: Scenario
+    seed: int
+    first_trial: int
+    trials: int
+    mode: str
+    absent: frozenset[str]
+    vision_noise: float
+    tick_deadline_s: float
+    startup_timeout_s: float
+    record_dir: Path | None
+    tags: dict[str, str]
+
+
+class Bridge:
+    """The zenoh side: publishers of the sensors, subscribers of commands and heads."""
+
+    def __init__(self, session, robots: list[str], mode: str) -> None:
+        self.mode = mode
+        self.commands = Commands(robots)
+        self._inbox: queue.SimpleQueue = queue.SimpleQueue()
+        self._decoder = Decoder(_log)
+        self._sensors = {}
+        self._routes: dict[str, tuple[str, type[Message]]] = {}
+        for robot in robots:
+            team, number = robot.split("/")
+            self._sensors[robot] = tuple(
+                session.declare_publisher(keys.sim_key(team, number, name), encoding=encoding_of(cls), express=True)
+                for name, cls in (("camera", Camera), ("imu", Imu), ("odometry", Odometry))
+            )
+            self._routes[keys.data_key(team, number, "control", "command")] = (robot, Command)
+            self._routes[keys.data_key(team, number, "vision", "head")] = (robot, Head)
+        self._truth = session.declare_publisher(keys.SIM_TRUTH, encoding=encoding_of(Truth))
+        self._referee = session.declare_publisher(keys.SIM_REFEREE, encoding=encoding_of(Referee))
+        self._clock = session.declare_publisher(keys.SIM_CLOCK, encoding=encoding_of(Clock), express=True)
+        self._subscribers = [session.declare_subscriber(key, self._inbox.put) for key in self._routes]
+        self._token = session.liveliness().declare_token(keys.SIM_LIVELINESS)
+
+    def publish(self, obs: Observation, trial: int) -> None:
+        """Every message of one tick; the clock goes last, as the beat that the tick is complete."""
+        stamp = time.time_ns()
+        for robot, (camera, imu, odometry) in self._sensors.items():
+            if robot not in obs.cameras:
+                continue
+            for publisher, message in ((camera, obs.cameras[robot]), (imu, obs.imus[robot]),
+                                       (odometry, obs.odometries[robot])):
+                message.stamp_ns = stamp
+                publisher.put(encode(message))
+        obs.truth.stamp_ns = obs.referee.stamp_ns = stamp
+        self._truth.put(encode(obs.truth))
+        self._referee.put(encode(obs.referee))
+        self._clock.put(encode(Clock(tick=obs.tick, stamp_ns=stamp, sim_time_s=obs.sim_time_s, dt_s=CONTROL_DT_S,
+                                     trial=trial, mode=self.mode)))
+
+    def publish_referee(self, referee: Referee) -> None:
+        referee.stamp_ns = time.time_ns()
+        self._referee.put(encode(referee))
+
+    def receive_until(self, wake_at: float) -> None:
+        """Take in samples until the monotonic time ``wake_at`` (at most ``_WAKE_S`` from now) or
+        until one arrives, and every sample already waiting."""
+        timeout = max(0.0, min(wake_at - time.monotonic(), _WAKE_S))
+        try:
+            sample = self._inbox.get(timeout=timeout)
+        except queue.Empty:
+            return
+        while sample is not None:
+            self._take(sample)
+            try:
+                sample = self._inbox.get_nowait()
+            except queue.Empty:
+                sample = None
+
+    def _take(self, sample) -> None:
+        key = str(sample.key_expr)
+        robot, cls = self._routes[key]
+        message = self._decoder.decode(key, sample.payload.to_bytes(), cls, str(sample.encoding))
+        if isinstance(message, Command):
+            self.commands.put_command(robot, message)
+        elif isinstance(message, Head):
+            self.commands.put_head(robot, message)
+
+
+class TrialRunner:
+    """Plays the trials of :class:`Options` on a :class:`Bridge`."""
+
+    def __init__(self, options: Options, bridge: Bridge, shutdown: Shutdown, out: TextIO) -> None:
+        self.options, self.bridge, self.shutdown, self.out = options, bridge, shutdown, out
+        self.tick = 0
+        self.started = False
+        self.total_misses = 0
+
+    def run(self) -> None:
+        for trial in range(self.options.first_trial, self.options.first_trial + self.options.trials):
+            if self.shutdown:
+                return
+            self._play(trial)
+
+    def _play(self, number: int) -> None:
+        options = self.options
+        with Trial(options.scenario, options.seed, number, absent=options.absent,
+                   vision_noise=options.vision_noise, first_tick=self.tick) as trial, \
+                self._recorder(number) as recorder:
+            obs = trial.reset()
+            self._emit(obs, number, recorder)
+            if not self.started:
+                self._await_roles(obs, number)
+                self.started = True
+            misses = 0
+            next_step_at = time.monotonic() + CONTROL_DT_S
+            while trial.outcome is None and not self.shutdown:
+                if options.mode == "lockstep":
+                    misses += self._await_commands(obs.tick)
+                else:
+                    self._await_time(next_step_at)
+                    next_step_at = max(next_step_at + CONTROL_DT_S, time.monotonic())
+                if self.shutdown:
+                    break
+                obs = trial.step(self.bridge.commands.take(), self.bridge.commands.heads)
+                self._emit(obs, number, recorder)
+            self.tick = obs.tick + 1
+            if trial.outcome is None:
+                aborted = msgspec.structs.replace(obs.referee, state="finished", outcome="aborted",
+                                                  t_outcome_s=obs.sim_time_s)
+                self.bridge.publish_referee(aborted)
+                _log.info("trial %d aborted at %.2f s", number, obs.sim_time_s)
+            else:
+                self._result(number, trial.outcome.kind, trial.outcome.t_s, misses)
+                if recorder is not None:
+                    recorder.outcome(trial.outcome.kind, trial.outcome.t_s)
+
+    def _recorder(self, number: int) -> TruthRecorder | contextlib.nullcontext[None]:
+        options = self.options
+        if options.record_dir is None:
+            return contextlib.nullcontext(None)
+        path = recording_path(options.record_dir, options.scenario.name, options.seed, number)
+        return TruthRecorder(path, Header(scenario=options.scenario.name, seed=options.seed, trial=number,
+                                          dt_s=CONTROL_DT_S, attacking_team=options.scenario.attacking_team))
+
+    def _emit(self, obs: Observation, number: int, recorder: TruthRecorder | None) -> None:
+        self.bridge.publish(obs, number)
+        if recorder is not None:
+            recorder.truth(obs.truth)
+
+    def _await_roles(self, obs: Observation, number: int) -> None:
+        """Re-publish the first tick until every robot answered once, or the start-up timeout."""
+        deadline = time.monotonic() + self.options.startup_timeout_s
+        commands = self.bridge.commands
+        republish_at = time.monotonic() + _STARTUP_REPUBLISH_S
+        while (missing := [r for r in commands.robots if r not in commands.latest]) and not self.shutdown:
+            now = time.monotonic()
+            if now >= deadline:
+                _log.warning("start-up: no command from %s after %.1f s; playing without waiting",
+                             ", ".join(missing), self.options.startup_timeout_s)
+                return
+            if now >= republish_at:
+                self.bridge.publish(obs, number)
+                republish_at = now + _STARTUP_REPUBLISH_S
+            self.bridge.receive_until(min(deadline, republish_at))
+        _log.info("start-up: every robot answered")
+
+    def _await_commands(self, tick: int) -> int:
+        """Wait for every robot's command of ``tick``; 1 if the deadline passed first, else 0."""
+        deadline = time.monotonic() + self.options.tick_deadline_s
+        commands = self.bridge.commands
+        while (missing := commands.missing(tick)) and not self.shutdown:
+            if time.monotonic() >= deadline:
+                self._missed(tick, missing)
+                return 1
+            self.bridge.receive_until(deadline)
+        return 0
+
+    def _await_time(self, step_at: float) -> None:
+        while not self.shutdown and time.monotonic() < step_at:
+            self.bridge.receive_until(step_at)
+
+    def _missed(self, tick: int, missing: list[str]) -> None:
+        self.total_misses += 1
+        if self.total_misses <= _MISSES_LOGGED_IN_FULL or self.total_misses % 100 == 0:
+            _log.warning("tick %d: stepped after the %.2f s deadline without the command of %s (%d misses so far)",
+                         tick, self.options.tick_deadline_s, ", ".join(missing), self.total_misses)
+
+    def _result(self, number: int, outcome: str, t_s: float, misses: int) -> None:
+        options = self.options
+        line = {"scenario": options.scenario.name, "seed": options.seed, "trial": number, "outcome": outcome,
+                "t_outcome_s": round(t_s, 6), "deadline_misses": misses, **options.tags}
+        self.out.write(json.dumps(line) + "\n")
+        self.out.flush()
+
+
+def _robot_keys(scenario: Scenario) -> list[str]:
+    return [placement.key for placement in scenario.robots]
+
+
+def parse_options(args: argparse.Namespace) -> Options:
+    """The options of the command line; raises ScenarioError or UsageError for a user error."""
+    scenario = load_scenario(args.scenario)
+    robots = _robot_keys(scenario)
+    for robot in args.absent:
+        if robot not in robots:
+            raise UsageError(f"--absent {robot}: no such robot in scenario {scenario.name} (robots: {', '.join(robots)})")
+    tags = {}
+    for item in args.tag:
+        name, sep, value = item.partition("=")
+        if not sep or not name:
+            raise UsageError(f"--tag {item!r}: expected KEY=VALUE")
+        if name in RESULT_FIELDS:
+            raise UsageError(f"--tag {name}: would hide the result field of that name")
+        tags[name] = value
+    for flag, value in (("--seed", args.seed), ("--first-trial", args.first_trial), ("--trials", args.trials)):
+        if value < 0:
+            raise UsageError(f"{flag} {value}: expected a number >= 0")
+    for flag, value in (("--tick-deadline-s", args.tick_deadline_s), ("--startup-timeout-s", args.startup_timeout_s)):
+        if not value > 0:
+            raise UsageError(f"{flag} {value}: expected a positive number of seconds")
+    if not args.vision_noise >= 0:
+        raise UsageError(f"--vision-noise {args.vision_noise}: expected a factor >= 0")
+    return Options(
+        scenario=scenario, seed=args.seed, first_trial=args.first_trial, trials=args.trials, mode=args.mode,
+        absent=frozenset(args.absent), vision_noise=args.vision_noise, tick_deadline_s=args.tick_deadline_s,
+        startup_timeout_s=args.startup_timeout_s, record_dir=args.record_dir, tags=tags,
+    )
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="python -m sim_bridge.bridge", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--scenario", required=True, help="packaged scenario name (midfield, wing) or a TOML file")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--trials", type=int, default=1, help="how many trials to play (default 1)")
+    parser.add_argument("--first-trial", type=int, default=0, help="number of the first trial (default 0)")
+    parser.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
+    parser.add_argument("--absent", action="append", default=[], metavar="TEAM/ROBOT",
+                        help="leave this robot out of the world, e.g. red/1; repeatable")
+    parser.add_argument("--vision-noise", type=float, default=1.0, help="camera noise factor (default 1.0)")
+    parser.add_argument("--tick-deadline-s", type=float, default=1.0,
+                        help="lockstep: longest wait for a tick's commands (default 1.0)")
+    parser.add_argument("--startup-timeout-s", type=float, default=60.0,
+                        help="longest wait for every robot's first command (default 60)")
+    parser.add_argument("--record-dir", type=Path, help="record each trial's truth stream into this folder")
+    parser.add_argument("--tag", action="append", default=[], metavar="KEY=VALUE",
+                        help="copied into every result line, e.g. strategy=qcbr; repeatable")
+    add_session_flags(parser)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    logging.basicConfig(level=logging.INFO, stream=sys.stderr, format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    args = build_parser().parse_args(argv)
+    try:
+        options = parse_options(args)
+        cfg = session_config(args, metadata={"role": "bridge"})
+        robots = [r for r in _robot_keys(options.scenario) if r not in options.absent]
+        shutdown = Shutdown().install()
+        with open_session(cfg) as session:
+            bridge = Bridge(session, robots, options.mode)
+            TrialRunner(options, bridge, shutdown, sys.stdout).run()
+    except (ScenarioError, UsageError, ConfigError, keys.KeyChunkError) as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

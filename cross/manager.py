@@ -68,48 +68,60 @@ def _token_of(heartbeat_key: str) -> str | None:
         return None
 
 
+class _Watch:
+    """What the manager hears on its session, handed to the supervisor on the main thread."""
+
+    def __init__(self, session: zenoh.Session, name: str, supervisor: Supervisor) -> None:
+        self.name, self.supervisor = name, supervisor
+        self.decoder = Decoder()
+        self.beats = session.declare_subscriber(keys.HEARTBEATS, zenoh.handlers.RingChannel(4096))
+        self.tokens = session.liveliness().declare_subscriber(
+            keys.LIVELINESS, zenoh.handlers.RingChannel(4096), history=True
+        )
+        self.status = session.declare_queryable(keys.manager_status_key(name))
+
+    def once(self, now: float) -> None:
+        """Hand over heartbeats and lost tokens, let the supervisor act, answer status queries."""
+        while (sample := self.beats.try_recv()) is not None:
+            key = str(sample.key_expr)
+            beat = self.decoder.decode(key, sample.payload.to_bytes(), Heartbeat, str(sample.encoding))
+            if beat is not None and (token := _token_of(key)) is not None:
+                self.supervisor.heartbeat(beat.pid, token, now)
+        while (sample := self.tokens.try_recv()) is not None:
+            if sample.kind == zenoh.SampleKind.DELETE:
+                self.supervisor.token_lost(str(sample.key_expr), now)
+        self.supervisor.tick(now)
+        while (query := self.status.try_recv()) is not None:
+            reply = Status(stamp_ns=time.time_ns(), manager=self.name, pid=os.getpid(),
+                           processes=self.supervisor.status(time.monotonic()))
+            query.reply(query.key_expr, encode(reply), encoding=encoding_of(Status))
+            query.drop()
+
+
 def launch(compose: Compose) -> int:
     """Run the launch that ``compose`` describes until SIGINT/SIGTERM or an ``exit_with`` process
     ends; returns the manager's exit code (0, or the failed ``exit_with`` process's)."""
-    folder = make_run_folder(compose)
-    _log_to(folder)
-    (folder / "compose.json").write_bytes(msgspec.json.format(msgspec.json.encode(compose)))
     shutdown = Shutdown().install()
     name = compose.run.name
-    env = {
-        **os.environ, **to_env(node_session(compose)),
-        "CROSS_RUN_FOLDER": str(folder.resolve()), "CROSS_MANAGER": name,
-        "CROSS_MANAGER_PID": str(os.getpid()), "PYTHONUNBUFFERED": "1",
-    }
-    supervisor = Supervisor(processes(compose), compose.run.restart, folder, env,
-                            compose.run.stop_timeout_s, sys.stdout)
-    decoder = Decoder()
+    # The hub first: if its port is taken, the launch fails before it writes anything.
     with open_session(hub_session(compose)) as session:
-        beats = session.declare_subscriber(keys.HEARTBEATS, zenoh.handlers.RingChannel(4096))
-        tokens = session.liveliness().declare_subscriber(
-            keys.LIVELINESS, zenoh.handlers.RingChannel(4096), history=True
-        )
-        status = session.declare_queryable(keys.manager_status_key(name))
+        folder = make_run_folder(compose)
+        _log_to(folder)
+        (folder / "compose.json").write_bytes(msgspec.json.format(msgspec.json.encode(compose)))
+        env = {
+            **os.environ, **to_env(node_session(compose)),
+            "CROSS_RUN_FOLDER": str(folder.resolve()), "CROSS_MANAGER": name,
+            "CROSS_MANAGER_PID": str(os.getpid()), "PYTHONUNBUFFERED": "1",
+        }
+        supervisor = Supervisor(processes(compose), compose.run.restart, folder, env,
+                                compose.run.stop_timeout_s, sys.stdout)
+        watch = _Watch(session, name, supervisor)
         token = session.liveliness().declare_token(keys.manager_liveliness_key(name))
         _log.info("manager %s: run folder %s, hub %s", name, folder, ", ".join(compose.zenoh.listen))
         try:
             supervisor.start_all()
             while not shutdown and supervisor.outcome is None:
-                now = time.monotonic()
-                while (sample := beats.try_recv()) is not None:
-                    key = str(sample.key_expr)
-                    beat = decoder.decode(key, sample.payload.to_bytes(), Heartbeat, str(sample.encoding))
-                    if beat is not None and (token_key := _token_of(key)) is not None:
-                        supervisor.heartbeat(beat.pid, token_key, now)
-                while (sample := tokens.try_recv()) is not None:
-                    if sample.kind == zenoh.SampleKind.DELETE:
-                        supervisor.token_lost(str(sample.key_expr), now)
-                supervisor.tick(now)
-                while (query := status.try_recv()) is not None:
-                    reply = Status(stamp_ns=time.time_ns(), manager=name, pid=os.getpid(),
-                                   processes=supervisor.status(time.monotonic()))
-                    query.reply(query.key_expr, encode(reply), encoding=encoding_of(Status))
-                    query.drop()
+                watch.once(time.monotonic())
                 shutdown.wait(WATCH_PERIOD_S)
         finally:
             if shutdown.signal is not None:

@@ -19,7 +19,7 @@ import msgspec
 
 from cross import keys
 from cross.config import ConfigError, add_session_flags, session_config
-from cross.node import HEARTBEAT_PERIOD_S, RoleContext, serve
+from cross.node import HEARTBEAT_PERIOD_S, RoleContext, run_mode, serve
 
 
 class Unit(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
@@ -44,7 +44,7 @@ def build(units: Sequence[Unit]) -> list:
         make_role = getattr(module, "make_role", None)
         if make_role is None:
             raise ConfigError(f"role {unit.role}: module {unit.module!r} has no make_role(ctx)")
-        ctx = RoleContext(team=unit.team, robot=unit.robot, params=unit.params)
+        ctx = RoleContext(team=unit.team, robot=unit.robot, params=unit.params, mode=run_mode(unit.params))
         built.append((ctx, make_role(ctx)))
     return built
 

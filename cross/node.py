@@ -14,7 +14,10 @@ in one process sharing one session. The Role protocol:
   heartbeat's ``sync_timeouts`` and logged).
 - ``outputs``: ``{name: Output(key, type)}``.
 - ``trigger``: ``Every(hz)`` (at a rate), or ``OnTick(input)`` (once per message on that input, with
-  that message's tick: the lockstep beat; the step sees the triggering message as that input).
+  that message's tick: the lockstep beat; the step sees the triggering message as that input). In
+  lockstep every triggering message gets its step, in order; in realtime (``mode = "realtime"``)
+  a ``latest`` trigger input steps only on the newest message when several wait, as a late
+  reader wants now, not then.
 - ``step(tick, inputs) -> {output name: message}``: pure; returns what to publish now (possibly
   nothing). Messages whose ``tick`` is -1 get the step's tick, and ``stamp_ns`` 0 gets the clock.
 
@@ -121,11 +124,13 @@ class Role(Protocol):
 
 @dataclass(frozen=True)
 class RoleContext:
-    """What a role is built from: whose it is, and its parameters from the compose file."""
+    """What a role is built from: whose it is, its parameters from the compose file, and the run
+    mode (the compose file's ``run.mode``, also found as ``params["mode"]``)."""
 
     team: str
     robot: int
     params: Mapping[str, Any] = field(default_factory=dict)
+    mode: Literal["lockstep", "realtime"] = "lockstep"
 
 
 RoleFactory = Callable[[RoleContext], Role]
@@ -153,10 +158,10 @@ class _Node:
         self.heartbeat = session.declare_publisher(
             keys.heartbeat_key(ctx.team, ctx.robot, role.name), encoding=encoding_of(Heartbeat)
         )
+        coalesce = ctx.mode == "realtime" and isinstance(role.trigger, OnTick) \
+            and role.inputs[role.trigger.input].kind == "latest"
         self.pending: deque[tuple[int, Message, float]] = deque(
-            maxlen=role.inputs[role.trigger.input].capacity
-            if isinstance(role.trigger, OnTick) and role.inputs[role.trigger.input].kind == "fifo"
-            else 1
+            maxlen=1 if coalesce or isinstance(role.trigger, Every) else role.inputs[role.trigger.input].capacity
         )
         self.next_due = time.monotonic()
         self.inputs = self.outputs = self.steps = self.sync_timeouts = 0
@@ -344,7 +349,15 @@ def context_from(args: argparse.Namespace) -> RoleContext:
         params[name] = _param_value(value)
     keys.team_chunk(args.team)
     keys.robot_chunk(args.robot)
-    return RoleContext(team=args.team, robot=args.robot, params=params)
+    return RoleContext(team=args.team, robot=args.robot, params=params, mode=run_mode(params))
+
+
+def run_mode(params: Mapping[str, Any]) -> Literal["lockstep", "realtime"]:
+    """The run mode that ``params["mode"]`` names (default lockstep); raises ConfigError if bad."""
+    mode = params.get("mode", "lockstep")
+    if mode not in ("lockstep", "realtime"):
+        raise ConfigError(f"params.mode: {mode!r} is not lockstep or realtime")
+    return mode
 
 
 def serve(roles: Sequence[tuple[RoleContext, Role]], cfg: SessionConfig, heartbeat_period_s: float) -> None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import queue
 import signal
 import threading
+import time
 
 import zenoh
 
@@ -125,3 +126,49 @@ def test_a_late_publisher_past_the_deadline_is_skipped_and_counted(hub):
     finally:
         shutdown.request()
         thread.join(5)
+
+
+class _Slow:
+    """Echo that takes 0.3 s over its first step, so a burst piles up behind it."""
+
+    name = "slow"
+
+    def __init__(self):
+        from cross.node import Input, OnTick, Output
+
+        self.inputs = {"ping": Input(PING, Pose)}
+        self.outputs = {"pong": Output(keys.data_key("blue", 1, "slow", "pong"), Pose)}
+        self.trigger = OnTick("ping")
+        self.ticks: list[int] = []
+
+    def step(self, tick, inputs):
+        if not self.ticks:
+            time.sleep(0.3)
+        self.ticks.append(tick)
+        return {}
+
+
+def _burst_behind_a_slow_step(session, mode):
+    role = _Slow()
+    ctx = RoleContext(team="blue", robot=1, mode=mode)
+    shutdown = Shutdown()
+    thread = threading.Thread(target=run_roles, args=(session, [(ctx, role)], shutdown))
+    thread.start()
+    try:
+        assert wait_for(lambda: alive(session, keys.liveliness_key("blue", 1, "slow")), 5)
+        for tick in range(20):
+            session.put(PING, codec.encode(Pose(tick=tick, x_m=0.0, y_m=0.0, theta_rad=0.0)))
+        assert wait_for(lambda: role.ticks and role.ticks[-1] == 19, 5)
+    finally:
+        shutdown.request()
+        thread.join(5)
+    return role.ticks
+
+
+def test_in_lockstep_every_tick_of_the_trigger_gets_its_step_in_order(hub):
+    assert _burst_behind_a_slow_step(hub[1], "lockstep") == list(range(20))
+
+
+def test_in_realtime_a_late_role_steps_on_the_newest_tick(hub):
+    ticks = _burst_behind_a_slow_step(hub[1], "realtime")
+    assert ticks[-1] == 19 and len(ticks) < 20

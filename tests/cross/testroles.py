@@ -5,8 +5,7 @@ Run one with ``python -m testroles echo --team blue --robot 1 ...`` (PYTHONPATH=
 
 from __future__ import annotations
 
-import sys
-import time
+import numpy as np
 
 from cross import keys
 from cross.messages import Odometry, Pose, TeamState
@@ -67,7 +66,29 @@ class Teammates:
         return {"sum": Pose(x_m=sum(m.x_m for m in team.values()), y_m=float(len(team)), theta_rad=0.0)}
 
 
-ROLES = {"echo": Echo, "ticker": Ticker, "teammates": Teammates}
+class Chain:
+    """A lockstep stage with state and seeded noise: on odometry tick t it publishes
+    ``x = odometry.x + 0.5 * (sum of the other robots' x of tick t - 1) + noise``."""
+
+    name = "chain"
+
+    def __init__(self, ctx: RoleContext):
+        mates = tuple(keys.data_key(ctx.team, r, "chain", "out") for r in ctx.params["robots"] if r != ctx.robot)
+        self.inputs = {
+            "beat": Input(keys.sim_key(ctx.team, ctx.robot, "odometry"), Odometry),
+            "mates": Input(f"cross/{ctx.team}/*/chain/out", Pose, kind="sync", publishers=mates, lag=1, deadline_s=5.0),
+        }
+        self.outputs = {"out": Output(keys.data_key(ctx.team, ctx.robot, "chain", "out"), Pose)}
+        self.trigger = OnTick("beat")
+        self.rng = np.random.default_rng([ctx.params["seed"], ctx.robot])
+
+    def step(self, tick, inputs):
+        mates = inputs["mates"]
+        x = inputs["beat"].x_m + 0.5 * sum(m.x_m for m in mates.values()) + self.rng.normal()
+        return {"out": Pose(x_m=x, y_m=float(len(mates)), theta_rad=0.0)}
+
+
+ROLES = {"echo": Echo, "ticker": Ticker, "teammates": Teammates, "chain": Chain}
 
 
 def make_role(ctx: RoleContext):

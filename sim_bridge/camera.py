@@ -72,16 +72,18 @@ class _Candidate(NamedTuple):
 
 
 def _candidates(viewers: Sequence[Viewer], targets: Sequence[Target]) -> list[_Candidate]:
-    found = []
-    for index, viewer in enumerate(viewers):
-        for target in targets:
-            if target.body == viewer.body:
-                continue
-            distance = math.hypot(target.x_m - viewer.x_m, target.y_m - viewer.y_m)
-            bearing = wrap(math.atan2(target.y_m - viewer.y_m, target.x_m - viewer.x_m) - viewer.heading_rad)
-            if 1e-6 < distance <= CAMERA_RANGE_M[target.kind] and abs(bearing) <= CAMERA_HALF_FOV_RAD:
-                found.append(_Candidate(index, target, distance, bearing))
-    return found
+    """Every (viewer, target) in view and range, viewer by viewer, vectorised over all pairs."""
+    if not viewers or not targets:
+        return []
+    vx, vy, heading, vbody = (np.array(column) for column in zip(*((v.x_m, v.y_m, v.heading_rad, v.body) for v in viewers)))
+    tx, ty, reach, tbody = (np.array(column) for column in zip(*((t.x_m, t.y_m, CAMERA_RANGE_M[t.kind], t.body) for t in targets)))
+    dx, dy = tx[None, :] - vx[:, None], ty[None, :] - vy[:, None]
+    distance = np.hypot(dx, dy)
+    bearing = (np.arctan2(dy, dx) - heading[:, None] + math.pi) % (2 * math.pi) - math.pi
+    visible = ((distance > 1e-6) & (distance <= reach[None, :]) & (np.abs(bearing) <= CAMERA_HALF_FOV_RAD)
+               & (tbody[None, :] != vbody[:, None]))
+    return [_Candidate(int(i), targets[j], float(distance[i, j]), float(bearing[i, j]))
+            for i, j in zip(*np.nonzero(visible))]
 
 
 def _ray(viewer: Viewer, target: Target, distance_m: float) -> tuple[Point, Point]:

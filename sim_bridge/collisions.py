@@ -10,8 +10,7 @@ probability growing linearly with the closing speed up to ``FALL_P_MAX`` at
 from __future__ import annotations
 
 import math
-
-import numpy as np
+from collections.abc import Sequence
 
 from sim_bridge.constants import (
     FALL_CLOSING_SPEED_MPS,
@@ -31,45 +30,56 @@ def fall_probability(closing_speed_mps: float) -> float:
     return FALL_P_MAX * min(1.0, max(0.0, closing_speed_mps) / FALL_CLOSING_SPEED_MPS)
 
 
-def contact_pairs(positions: np.ndarray) -> set[tuple[int, int]]:
-    """Index pairs (i < j) of robots whose discs overlap; ``positions`` is (n, 2)."""
-    n = len(positions)
-    if n < 2:
-        return set()
-    gaps = np.linalg.norm(positions[:, None, :] - positions[None, :, :], axis=-1)
-    i, j = np.nonzero(np.triu(gaps < 2 * ROBOT_RADIUS_M, k=1))
-    return {(int(a), int(b)) for a, b in zip(i, j)}
+Point = tuple[float, float]
 
 
-def separate(positions: np.ndarray, pairs: set[tuple[int, int]], posts: np.ndarray) -> np.ndarray:
+def contact_pairs(positions: Sequence[Point]) -> set[tuple[int, int]]:
+    """Index pairs (i < j) of robots whose discs overlap (plain Python: n is a handful)."""
+    reach = 2 * ROBOT_RADIUS_M
+    return {
+        (i, j)
+        for i, (xi, yi) in enumerate(positions)
+        for j in range(i + 1, len(positions))
+        if math.hypot(positions[j][0] - xi, positions[j][1] - yi) < reach
+    }
+
+
+def _push_out(x: float, y: float, cx: float, cy: float, reach: float, away: Point) -> Point:
+    """(x, y) moved to ``reach`` from (cx, cy) along their offset (``away`` if they coincide)."""
+    dx, dy = x - cx, y - cy
+    gap = math.hypot(dx, dy)
+    nx, ny = (dx / gap, dy / gap) if gap > 1e-9 else away
+    return cx + nx * reach, cy + ny * reach
+
+
+def separate(positions: Sequence[Point], pairs: set[tuple[int, int]], posts: Sequence[Point]) -> list[Point]:
     """Positions moved so that no pair overlaps (each robot moves half the overlap), no robot
-    stands in a post, and every robot stays within the border; ``posts`` is (m, 2)."""
-    moved = positions.astype(float).copy()
+    stands in a post, and every robot stays within the border."""
+    moved = [tuple(p) for p in positions]
     for i, j in sorted(pairs):
-        offset = moved[j] - moved[i]
-        gap = float(np.hypot(*offset))
-        normal = offset / gap if gap > 1e-9 else np.array([1.0, 0.0])
-        overlap = 2 * ROBOT_RADIUS_M - gap
-        if overlap > 0:
-            moved[i] -= normal * overlap / 2
-            moved[j] += normal * overlap / 2
+        (xi, yi), (xj, yj) = moved[i], moved[j]
+        dx, dy = xj - xi, yj - yi
+        gap = math.hypot(dx, dy)
+        if gap >= 2 * ROBOT_RADIUS_M:
+            continue
+        nx, ny = (dx / gap, dy / gap) if gap > 1e-9 else (1.0, 0.0)
+        half = (2 * ROBOT_RADIUS_M - gap) / 2
+        moved[i], moved[j] = (xi - nx * half, yi - ny * half), (xj + nx * half, yj + ny * half)
     reach = ROBOT_RADIUS_M + GOALPOST_RADIUS_M
-    for k in range(len(moved)):
-        for post in posts:
-            offset = moved[k] - post
-            gap = float(np.hypot(*offset))
-            if gap < reach:
-                normal = offset / gap if gap > 1e-9 else np.array([-math.copysign(1.0, post[0]), 0.0])
-                moved[k] = post + normal * reach
-    moved[:, 0] = np.clip(moved[:, 0], -HALF_LENGTH_M - BORDER_M, HALF_LENGTH_M + BORDER_M)
-    moved[:, 1] = np.clip(moved[:, 1], -HALF_WIDTH_M - BORDER_M, HALF_WIDTH_M + BORDER_M)
+    limit_x, limit_y = HALF_LENGTH_M + BORDER_M, HALF_WIDTH_M + BORDER_M
+    for k, (x, y) in enumerate(moved):
+        for cx, cy in posts:
+            if math.hypot(x - cx, y - cy) < reach:
+                x, y = _push_out(x, y, cx, cy, reach, (-math.copysign(1.0, cx), 0.0))
+        moved[k] = (min(max(x, -limit_x), limit_x), min(max(y, -limit_y), limit_y))
     return moved
 
 
-def closing_speed(positions: np.ndarray, velocities: np.ndarray, i: int, j: int) -> float:
-    """How fast robots i and j approach each other (field-frame velocities, (n, 2))."""
-    offset = positions[j] - positions[i]
-    gap = float(np.hypot(*offset))
+def closing_speed(positions: Sequence[Point], velocities: Sequence[Point], i: int, j: int) -> float:
+    """How fast robots i and j approach each other (field-frame velocities)."""
+    dx, dy = positions[j][0] - positions[i][0], positions[j][1] - positions[i][1]
+    gap = math.hypot(dx, dy)
     if gap < 1e-9:
         return 0.0
-    return float(-(velocities[j] - velocities[i]) @ (offset / gap))
+    dvx, dvy = velocities[j][0] - velocities[i][0], velocities[j][1] - velocities[i][1]
+    return -(dvx * dx + dvy * dy) / gap

@@ -41,6 +41,7 @@ ROBOT_HEIGHT_M = 0.52  # kid-size; the stock PyBullet humanoid is 6.5 m and must
 ROBOT_MASS_KG = 4.0  # typical of a kid-size robot (sum of the generated links)
 ROBOT_RADIUS_M = 0.13  # original: a 13 cm disc; the collision capsule's radius around the torso
 ROBOT_CAPSULE_TOP_M = 0.42  # top of the collision capsule (the head sits above it)
+ROBOT_RESTITUTION = 0.4  # the ball bounces back a little off a body (Bullet multiplies the two)
 CAMERA_HEIGHT_M = 0.47  # optical centre in the head
 HEAD_PAN_LIMIT_RAD = math.radians(135)  # original: ±135°
 HEAD_TILT_MIN_RAD = math.radians(-30)  # looking up

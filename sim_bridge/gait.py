@@ -64,9 +64,12 @@ def with_gait_noise(nominal: Velocity, rng: np.random.Generator) -> Velocity:
     """The velocity the feet really produce this tick; standing still stays still."""
     if nominal == STOP:
         return STOP
-    scale = 1.0 + GAIT_SCALE_NOISE * rng.standard_normal(3)
-    additive = rng.standard_normal(3) * (GAIT_VELOCITY_NOISE_MPS, GAIT_VELOCITY_NOISE_MPS, GAIT_OMEGA_NOISE_RPS)
-    return Velocity(*(float(v * s + a) for v, s, a in zip(nominal, scale, additive)))
+    n = rng.standard_normal(6).tolist()
+    return Velocity(
+        nominal.vx_mps * (1.0 + GAIT_SCALE_NOISE * n[0]) + GAIT_VELOCITY_NOISE_MPS * n[3],
+        nominal.vy_mps * (1.0 + GAIT_SCALE_NOISE * n[1]) + GAIT_VELOCITY_NOISE_MPS * n[4],
+        nominal.omega_rps * (1.0 + GAIT_SCALE_NOISE * n[2]) + GAIT_OMEGA_NOISE_RPS * n[5],
+    )
 
 
 def advance_pose(x_m: float, y_m: float, theta_rad: float, velocity: Velocity, dt_s: float) -> tuple[float, float, float]:

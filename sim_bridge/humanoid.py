@@ -25,6 +25,7 @@ from sim_bridge.constants import (
     ROBOT_CAPSULE_TOP_M,
     ROBOT_MASS_KG,
     ROBOT_RADIUS_M,
+    ROBOT_RESTITUTION,
 )
 
 TEAM_RGBA = {"blue": (0.15, 0.3, 0.9, 1.0), "red": (0.9, 0.15, 0.15, 1.0)}
@@ -98,6 +99,11 @@ def build_humanoid(client, team: str) -> int:
     )
     client.setJointMotorControlArray(body, list(range(count)), pybullet.VELOCITY_CONTROL,
                                      forces=[0.0] * count)
+    # Nothing but the walk model moves the body: letting the solver put it to sleep halves the
+    # cost of a physics step (measured, 4 robots); the ball still collides with it.
+    for link in range(-1, count):
+        client.changeDynamics(body, link, activationState=pybullet.ACTIVATION_STATE_ENABLE_SLEEPING)
+    client.changeDynamics(body, -1, restitution=ROBOT_RESTITUTION, lateralFriction=0.5)
     return body
 
 

@@ -40,7 +40,7 @@ GOALPOST_AIM_Z_M = 0.3  # rays aim below the camera and above the ball
 ROBOT_AIM_Z_M = ROBOT_CAPSULE_TOP_M / 2
 # Robots this close to the ball move smoothly through the physics steps of a tick (they may touch
 # it); the others jump once per tick, which is cheaper and invisible to the ball.
-SMOOTH_NEAR_BALL_M = 0.5
+SMOOTH_NEAR_BALL_M = 0.3
 
 
 def seed_sequence(seed: int, trial: int, team: str = "", robot: int = 0) -> np.random.SeedSequence:
@@ -133,7 +133,7 @@ class Trial:
         self._joints: dict[int, list[float]] = {}
         for robot in self.robots:
             self._pose_joints(robot)
-        self._posts = np.array([(post.x_m, post.y_m) for post in world.goalposts])
+        self._posts = [(post.x_m, post.y_m) for post in world.goalposts]
         self._contacts: set[tuple[int, int]] = set()
         self._referee = Referee(scenario.attacking_team, scenario.time_limit_s)
         self._placements = [_nominal(p) for p in scenario.robots if p.key not in self.absent]
@@ -182,8 +182,8 @@ class Trial:
             robot.x_m, robot.y_m, robot.theta_rad = gait.advance_pose(
                 robot.x_m, robot.y_m, robot.theta_rad, robot.executed, CONTROL_DT_S)
             robot.theta_rad = camera.wrap(robot.theta_rad)
-        positions = np.array([(robot.x_m, robot.y_m) for robot in self.robots])
-        velocities = np.array([robot.field_velocity() for robot in self.robots])
+        positions = [(robot.x_m, robot.y_m) for robot in self.robots]
+        velocities = [robot.field_velocity() for robot in self.robots]
         pairs = collisions.contact_pairs(positions)
         for i, j in sorted(pairs - self._contacts):
             chance = collisions.fall_probability(collisions.closing_speed(positions, velocities, i, j))
@@ -193,7 +193,7 @@ class Trial:
                     self.robots[k].fall()
         self._contacts = pairs
         for robot, (x, y) in zip(self.robots, collisions.separate(positions, pairs, self._posts)):
-            robot.x_m, robot.y_m = float(x), float(y)
+            robot.x_m, robot.y_m = x, y
 
     def _step_physics(self, before: list[tuple[float, float, float]], ball) -> None:
         world = self.world

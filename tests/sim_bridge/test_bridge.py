@@ -1,0 +1,193 @@
+"""The bridge process over real zenoh sessions on a free loopback port, with this test as the roles."""
+
+from __future__ import annotations
+
+import json
+import os
+import queue
+import signal
+import socket
+import subprocess
+import sys
+import time
+
+import pytest
+from sim_helpers import scenario_toml
+
+from cross import keys
+from cross.codec import Decoder, encode, encoding_of
+from cross.config import SessionConfig
+from cross.messages import Clock, Command, Referee
+from cross.session import open_session
+from sim_bridge.recording import read_recording, recording_path
+from sim_bridge.scenario import parse_scenario
+from sim_bridge.trial import Trial
+
+ROBOTS = [("blue", 1, -2.0, 0.0, 0.0), ("red", 1, 2.0, 1.0, 3.14)]
+WAIT_S = 20.0  # upper bound of every wait for the bridge (start-up included)
+
+
+def free_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+@pytest.fixture
+def hub():
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    with open_session(SessionConfig(listen=[endpoint], connect=[])) as session:
+        yield endpoint, session
+
+
+@pytest.fixture
+def bridge_process(tmp_path, hub):
+    """Starts the bridge on a scenario file in its own process group; kills it at the end."""
+    started = []
+
+    def start(*flags: str, time_limit_s: float = 1.0) -> subprocess.Popen:
+        path = tmp_path / "two.toml"
+        path.write_text(scenario_toml(ROBOTS, (0.0, 0.0), time_limit_s=time_limit_s, perturbation=(0.1, 0.1, 0.1)))
+        process = subprocess.Popen(
+            [sys.executable, "-m", "sim_bridge.bridge", "--scenario", str(path), "--zenoh-connect", hub[0], *flags],
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+        started.append(process)
+        return process
+
+    yield start
+    for process in started:
+        if process.poll() is None:
+            os.killpg(process.pid, signal.SIGKILL)
+        process.communicate(timeout=10)
+
+
+def listen(session, key: str, cls):
+    """A subscriber on ``key`` and a function returning its next decoded message (or None after ``timeout_s``)."""
+    inbox: queue.SimpleQueue = queue.SimpleQueue()
+    subscriber = session.declare_subscriber(key, lambda sample: inbox.put(sample.payload.to_bytes()))
+    decoder = Decoder()
+
+    def next_message(timeout_s: float = WAIT_S):
+        try:
+            return decoder.decode(key, inbox.get(timeout=timeout_s), cls)
+        except queue.Empty:
+            return None
+
+    return subscriber, next_message
+
+
+def command(session, team: str, robot: int, tick: int, vx: float = 0.1) -> None:
+    session.put(keys.data_key(team, robot, "control", "command"), encode(Command(tick=tick, vx_mps=vx)),
+                encoding=encoding_of(Command))
+
+
+def test_lockstep_waits_for_every_command_then_matches_the_in_process_trial(hub, bridge_process, tmp_path):
+    endpoint, session = hub
+    subscriber, next_clock = listen(session, keys.SIM_CLOCK, Clock)
+    process = bridge_process("--seed", "4", "--trials", "1", "--tick-deadline-s", "60", "--startup-timeout-s", "60",
+                             "--record-dir", str(tmp_path / "rec"), "--tag", "strategy=test")
+    first = next_clock()
+    assert first is not None and first.mode == "lockstep"
+    # nobody answered: the bridge re-publishes the first tick but does not step
+    ticks = set()
+    deadline = time.monotonic() + 1.5
+    while time.monotonic() < deadline:
+        clock = next_clock(0.2)
+        if clock is not None:
+            ticks.add(clock.tick)
+    assert ticks <= {first.tick}
+    command(session, "blue", 1, first.tick)
+    assert all(c is None or c.tick == first.tick for c in (next_clock(0.3) for _ in range(3)))
+    command(session, "red", 1, first.tick)
+    played = [first.tick]
+    for _ in range(100):  # bounded: the trial lasts 20 ticks
+        clock = next_clock()
+        assert clock is not None
+        if clock.tick == played[-1]:
+            continue  # a re-publication of the start-up tick
+        assert clock.tick == played[-1] + 1
+        played.append(clock.tick)
+        command(session, "blue", 1, clock.tick)
+        command(session, "red", 1, clock.tick)
+        if len(played) == 21:
+            break
+    out, err = process.communicate(timeout=WAIT_S)
+    assert process.returncode == 0, err
+    result = json.loads(out.strip())
+    assert result == {"scenario": "test", "seed": 4, "trial": 0, "outcome": "timeout", "t_outcome_s": 1.0,
+                      "deadline_misses": 0, "strategy": "test"}
+    subscriber.undeclare()
+    # the same commands in-process give the recorded trajectory bit for bit
+    recorded = read_recording(recording_path(tmp_path / "rec", "test", 4, 0))
+    scenario = parse_scenario(scenario_toml(ROBOTS, (0.0, 0.0), time_limit_s=1.0, perturbation=(0.1, 0.1, 0.1)), "t")
+    with Trial(scenario, seed=4, trial=0) as trial:
+        local = [trial.reset().truth]
+        while trial.outcome is None:
+            local.append(trial.step({"blue/1": Command(vx_mps=0.1), "red/1": Command(vx_mps=0.1)}, {}).truth)
+    assert [t.robots for t in recorded.truths] == [t.robots for t in local]
+    assert [t.ball for t in recorded.truths] == [t.ball for t in local]
+    assert recorded.outcome is not None and recorded.outcome.outcome == "timeout"
+
+
+def test_a_missing_robot_costs_one_deadline_per_tick_and_is_reported(hub, bridge_process):
+    endpoint, session = hub
+    subscriber, next_clock = listen(session, keys.SIM_CLOCK, Clock)
+    process = bridge_process("--trials", "1", "--tick-deadline-s", "0.05", "--startup-timeout-s", "0.5",
+                             "--absent", "red/1", time_limit_s=0.5)
+    clock = next_clock()
+    for _ in range(200):  # answer for blue/1 only: no robot is missing, no deadline passes
+        if clock is None:
+            break
+        command(session, "blue", 1, clock.tick)
+        clock = next_clock(2.0)
+    out, err = process.communicate(timeout=WAIT_S)
+    assert process.returncode == 0, err
+    assert json.loads(out)["deadline_misses"] == 0
+    # now nobody answers: every tick waits for the deadline
+    process = bridge_process("--trials", "1", "--tick-deadline-s", "0.05", "--startup-timeout-s", "0.5", time_limit_s=0.5)
+    out, err = process.communicate(timeout=WAIT_S)
+    assert process.returncode == 0, err
+    assert json.loads(out)["deadline_misses"] == 10
+    assert "without the command of blue/1, red/1" in err
+    subscriber.undeclare()
+
+
+def test_sigterm_aborts_the_trial_and_exits_cleanly(hub, bridge_process):
+    endpoint, session = hub
+    subscriber, next_referee = listen(session, keys.SIM_REFEREE, Referee)
+    process = bridge_process("--mode", "realtime", "--trials", "3", "--startup-timeout-s", "0.2", time_limit_s=60.0)
+    referee = next_referee()
+    assert referee is not None
+    for _ in range(20):  # until the trial plays (after the start-up wait)
+        if referee is None or referee.state == "playing":
+            break
+        referee = next_referee(2.0)
+    assert referee is not None and referee.state == "playing"
+    os.killpg(process.pid, signal.SIGTERM)
+    out, err = process.communicate(timeout=WAIT_S)
+    assert process.returncode == 0, err
+    assert out == ""
+    states = []
+    for _ in range(200):
+        referee = next_referee(1.0)
+        if referee is None:
+            break
+        states.append(referee.outcome)
+    assert "aborted" in states
+    assert "Traceback" not in err
+    subscriber.undeclare()
+
+
+@pytest.mark.parametrize("flags, expected", [
+    (["--scenario", "nowhere.toml"], "nowhere.toml: cannot read"),
+    (["--scenario", "midfield", "--absent", "red/9"], "--absent red/9: no such robot in scenario midfield"),
+    (["--scenario", "midfield", "--tag", "seed=3"], "--tag seed: would hide the result field"),
+    (["--scenario", "midfield", "--tick-deadline-s", "0"], "--tick-deadline-s 0.0: expected a positive number"),
+])
+def test_bad_flags_get_one_line_and_exit_2(flags, expected):
+    process = subprocess.run([sys.executable, "-m", "sim_bridge.bridge", *flags], capture_output=True, text=True,
+                             timeout=WAIT_S)
+    assert process.returncode == 2
+    errors = [line for line in process.stderr.splitlines() if line.startswith("error:")]
+    assert len(errors) == 1 and expected in errors[0]
+    assert "Traceback" not in process.stderr

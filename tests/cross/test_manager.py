@@ -202,3 +202,15 @@ def test_single_process_runs_every_role_in_one_process_on_the_same_keys(launch):
     sub.undeclare()
     code, _, _ = run.stop()
     assert code == 0
+
+
+def test_a_hub_port_in_use_is_one_line_and_exit_code_2(hub, tmp_path):
+    taken, _ = hub
+    done = subprocess.run(
+        [sys.executable, "-m", "cross.cli", "launch", str(DATA / "echoes.toml"),
+         "--set", f'zenoh.listen=["{taken}"]', "--set", f'run.folder="{tmp_path}/runs"'],
+        env=child_env(), capture_output=True, text=True, timeout=60,
+    )
+    assert done.returncode == 2
+    assert done.stderr.startswith("error: zenoh session") and done.stderr.count("\n") == 1
+    assert not (tmp_path / "runs").exists()

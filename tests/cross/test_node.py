@@ -12,7 +12,7 @@ import zenoh
 from conftest import alive, role_command, wait_for
 from cross import codec, keys
 from cross.messages import Heartbeat, Odometry, Pose, TeamState
-from cross.node import RoleContext, run_roles
+from cross.node import Input, OnTick, Output, RoleContext, run_roles
 from cross.shutdown import Shutdown
 from testroles import Teammates
 
@@ -134,8 +134,6 @@ class _Slow:
     name = "slow"
 
     def __init__(self):
-        from cross.node import Input, OnTick, Output
-
         self.inputs = {"ping": Input(PING, Pose)}
         self.outputs = {"pong": Output(keys.data_key("blue", 1, "slow", "pong"), Pose)}
         self.trigger = OnTick("ping")

@@ -1,0 +1,77 @@
+"""The supervisor alone, on real child processes: partition, backoff, intensity, stop order."""
+
+from __future__ import annotations
+
+import io
+import sys
+
+from conftest import wait_for
+from cross.compose import ProcessSpec, Restart
+from cross.supervisor import Supervisor
+
+SLEEPER = [sys.executable, "-c", "import time; time.sleep(60)"]
+FAILER = [sys.executable, "-c", "raise SystemExit(4)"]
+
+
+def _supervisor(tmp_path, specs, **policy):
+    return Supervisor(specs, Restart(**policy), tmp_path, env={}, stop_timeout_s=2.0, forward_to=io.StringIO())
+
+
+def test_a_lost_liveliness_token_restarts_the_process_that_owned_it(tmp_path):
+    sup = _supervisor(tmp_path, [ProcessSpec(name="a", argv=SLEEPER), ProcessSpec(name="b", argv=SLEEPER)])
+    sup.start_all()
+    try:
+        a, b = sup.children
+        old = a.pid
+        sup.heartbeat(old, "@cross/lv/blue/1/vision", now=1.0)
+        sup.heartbeat(b.pid, "@cross/lv/blue/2/vision", now=1.0)
+        assert a.state == "running"
+        sup.token_lost("@cross/lv/blue/1/vision", now=2.0)
+        assert a.state == "backoff" and a.restarts == 1 and a.last_exit == -9
+        assert b.state == "running" and b.restarts == 0
+        sup.tick(now=a.next_start_at)
+        assert a.state == "starting" and a.pid not in (None, old)
+    finally:
+        sup.stop_all()
+    assert [c.state for c in sup.children] == ["stopped", "stopped"]
+
+
+def test_backoff_doubles_up_to_its_cap_then_the_intensity_limit_makes_it_fatal(tmp_path):
+    spec = ProcessSpec(name="f", argv=FAILER, heartbeat=False)
+    sup = _supervisor(tmp_path, [spec], backoff_initial_s=0.1, backoff_cap_s=0.3, max_restarts=4, window_s=100.0)
+    sup.start_all()
+    child = sup.children[0]
+    delays, now = [], 0.0
+    for _ in range(5):
+        child.proc.wait(10)
+        sup.tick(now)
+        if child.state == "fatal":
+            break
+        delays.append(round(child.next_start_at - now, 3))
+        now = child.next_start_at
+        sup.tick(now)
+    assert delays == [0.1, 0.2, 0.3, 0.3]
+    assert child.state == "fatal" and child.restarts == 4 and child.last_exit == 4
+    assert sup.status(now)[0].pid is None
+
+
+def test_an_exit_with_process_that_fails_for_good_ends_the_launch_with_failure(tmp_path):
+    sup = _supervisor(tmp_path, [ProcessSpec(name="sim", argv=FAILER, heartbeat=False, exit_with=True, restart="never")])
+    sup.start_all()
+    sup.children[0].proc.wait(10)
+    sup.tick(0.0)
+    assert sup.outcome == 4 and sup.children[0].state == "exited"
+
+
+def test_a_process_with_no_heartbeat_within_its_grace_is_killed_and_restarted(tmp_path):
+    sup = _supervisor(tmp_path, [ProcessSpec(name="mute", argv=SLEEPER)], startup_grace_s=0.5)
+    sup.start_all()
+    try:
+        child = sup.children[0]
+        sup.tick(child.started_at + 0.1)
+        assert child.state == "starting"
+        sup.tick(child.started_at + 1.0)
+        assert child.state == "backoff" and child.last_exit == -9
+        assert "=== cross: starting mute" in (tmp_path / "mute.log").read_text()
+    finally:
+        sup.stop_all()

@@ -105,16 +105,23 @@ class Oracle:
 
     def table(self) -> np.ndarray:
         """The whole table as booleans ``[r1, r2, r3]`` (memory (4m)^6: meant for m ≤ 4)."""
+        return np.concatenate([self.rows(first) for first in range(self.n + 1)])
+
+    def rows(self, first: int) -> np.ndarray:
+        """Booleans ``[r1, r2, r3]`` for the rows r1 = ``first_j`` (j = 0..n-1), or for every
+        ``s_p`` when ``first`` is n."""
         n, nn = self.n, self.n * self.n
-        out = np.zeros((self.count,) * 3, dtype=bool)
-        pc = self.pairs_c.reshape(len(self.pairs_c), nn).astype(np.float32)  # [c, (l t)]
-        for i in range(n):
-            x = self.pairs_a[:, i, :, None, None] & self.pairs_b[:, None, :, :]  # [c, s, j, k]
+        out = np.zeros((n, self.count, self.count), dtype=bool)
+        if first < n:
+            pc = self.pairs_c.reshape(len(self.pairs_c), nn).astype(np.float32)  # [c, (l t)]
+            x = self.pairs_a[:, first, :, None, None] & self.pairs_b[:, None, :, :]  # [c, s, j, k]
             hits = (x.reshape(len(x), -1).astype(np.float32).T @ pc) > 0  # [(s j k), (l t)]
             hits = hits.reshape(n, n, n, n, n).transpose(1, 2, 3, 0, 4)  # [j, k, l, s, t]
-            out[i * n:(i + 1) * n, :nn, :nn] = hits.reshape(n, nn, nn)
+            out[:, :nn, :nn] = hits.reshape(n, nn, nn)
+        start = first * n
         for (r1, r2), r3s in self.coincident.items():
-            out[r1, r2, sorted(r3s)] = True
+            if start <= r1 < start + n:
+                out[r1 - start, r2, sorted(r3s)] = True
         return out
 
     def entry(self, r1: int, r2: int) -> frozenset[int]:

@@ -278,3 +278,15 @@ def test_cli_errors_are_one_line_exit_2(argv, message, capsys):
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert message in err and err.count("\n") == 1
+
+
+@pytest.mark.slow
+def test_whole_m6_table_equals_oracle():
+    """All 360,000 entries at m = 6, one block of rows at a time."""
+    m = 6
+    oracle = Oracle(m)
+    bits = table(m).bits
+    n = 4 * m
+    for first in range(n + 1):
+        ours = unpack(bits[first * n:(first + 1) * n], m)
+        assert np.array_equal(oracle.rows(first), ours), f"rows {first * n}..{first * n + n - 1}"

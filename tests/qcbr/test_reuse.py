@@ -232,3 +232,21 @@ def test_cli_missing_case_and_bad_assignment(tmp_path, capsys):
     assert "--assignment must be" in capsys.readouterr().err
     assert main(base + ["--case", "two", "--assignment", "0,5"]) == 2
     assert "permutation" in capsys.readouterr().err
+
+
+# --- the benchmark command ------------------------------------------------------------------------
+
+def test_bench_composition_prints_every_figure(capsys):
+    import argparse
+
+    from qcbr.benchmarks import composition
+
+    parser = argparse.ArgumentParser()
+    composition.register(parser.add_subparsers())
+    args = parser.parse_args(["composition", "--samples", "40", "--reference-pairs", "3", "--json"])
+    assert args.handler(args) == 0
+    out = json.loads(capsys.readouterr().out)
+    for key in ("warm_query_us", "cold_query_ms", "table_build_s", "reference_table_s", "reuse_ms",
+                "speedup_vs_reference", "accuracy_exact_region", "accuracy_noisy_label"):
+        assert out[key] > 0, key
+    assert out["accuracy_samples"] == 40 and out["reference_pairs_timed"] == 3

@@ -5,11 +5,9 @@ from __future__ import annotations
 import json
 import queue
 import sys
-import time
 from typing import IO
 
 import msgspec
-import zenoh
 
 from cross import keys
 from cross.codec import Decoder

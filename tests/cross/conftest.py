@@ -1,50 +1,17 @@
-"""Shared helpers of the runtime's tests: free loopback ports, sessions, role subprocesses."""
+"""Fixtures of the runtime's tests: a hub session, subprocesses and launches cleaned up after."""
 
 from __future__ import annotations
 
 import os
 import signal
-import socket
 import subprocess
-import sys
-import time
 from collections.abc import Callable, Iterator
-from pathlib import Path
 
 import pytest
 
 from cross.config import SessionConfig
 from cross.session import open_session
-
-HERE = Path(__file__).resolve().parent
-
-
-def free_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        return sock.getsockname()[1]
-
-
-def endpoint(port: int) -> str:
-    return f"tcp/127.0.0.1:{port}"
-
-
-def child_env(**extra: str) -> dict[str, str]:
-    env = dict(os.environ)
-    env["PYTHONPATH"] = os.pathsep.join([str(HERE), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
-    env.update(extra)
-    return env
-
-
-def wait_for(predicate: Callable[[], object], timeout_s: float, every_s: float = 0.02):
-    """The first truthy value of ``predicate`` within ``timeout_s``, else None (bounded loop)."""
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        value = predicate()
-        if value:
-            return value
-        time.sleep(every_s)
-    return None
+from cross_harness import Launch, child_env, endpoint, free_port
 
 
 @pytest.fixture
@@ -73,10 +40,15 @@ def spawn() -> Iterator[Callable[..., subprocess.Popen]]:
             proc.wait(5)
 
 
-def role_command(hub_endpoint: str, *args: str) -> list[str]:
-    return [sys.executable, "-m", "testroles", "--zenoh-connect", hub_endpoint, *args]
+@pytest.fixture
+def launch(tmp_path) -> Iterator[Callable[..., Launch]]:
+    """Starts ``cross launch`` of a compose file in tests/cross/data; closes every launch at the end."""
+    started: list[Launch] = []
 
+    def start(compose: str, *extra: str) -> Launch:
+        started.append(Launch(compose, tmp_path / "runs", *extra))
+        return started[-1]
 
-def alive(session, key: str) -> bool:
-    """Whether a liveliness token matching ``key`` is declared now."""
-    return any(reply.ok is not None for reply in session.liveliness().get(key, timeout=1.0))
+    yield start
+    for item in started:
+        item.close()

@@ -5,17 +5,14 @@ from __future__ import annotations
 import io
 import sys
 
-from conftest import wait_for
 from cross.compose import ProcessSpec, Restart
 from cross.supervisor import Supervisor
 
 SLEEPER = [sys.executable, "-c", "import time; time.sleep(60)"]
 FAILER = [sys.executable, "-c", "raise SystemExit(4)"]
 
-
 def _supervisor(tmp_path, specs, **policy):
     return Supervisor(specs, Restart(**policy), tmp_path, env={}, stop_timeout_s=2.0, forward_to=io.StringIO())
-
 
 def test_a_lost_liveliness_token_restarts_the_process_that_owned_it(tmp_path):
     sup = _supervisor(tmp_path, [ProcessSpec(name="a", argv=SLEEPER), ProcessSpec(name="b", argv=SLEEPER)])
@@ -35,7 +32,6 @@ def test_a_lost_liveliness_token_restarts_the_process_that_owned_it(tmp_path):
         sup.stop_all()
     assert [c.state for c in sup.children] == ["stopped", "stopped"]
 
-
 def test_backoff_doubles_up_to_its_cap_then_the_intensity_limit_makes_it_fatal(tmp_path):
     spec = ProcessSpec(name="f", argv=FAILER, heartbeat=False)
     sup = _supervisor(tmp_path, [spec], backoff_initial_s=0.1, backoff_cap_s=0.3, max_restarts=4, window_s=100.0)
@@ -54,14 +50,12 @@ def test_backoff_doubles_up_to_its_cap_then_the_intensity_limit_makes_it_fatal(t
     assert child.state == "fatal" and child.restarts == 4 and child.last_exit == 4
     assert sup.status(now)[0].pid is None
 
-
 def test_an_exit_with_process_that_fails_for_good_ends_the_launch_with_failure(tmp_path):
     sup = _supervisor(tmp_path, [ProcessSpec(name="sim", argv=FAILER, heartbeat=False, exit_with=True, restart="never")])
     sup.start_all()
     sup.children[0].proc.wait(10)
     sup.tick(0.0)
     assert sup.outcome == 4 and sup.children[0].state == "exited"
-
 
 def test_a_process_with_no_heartbeat_within_its_grace_is_killed_and_restarted(tmp_path):
     sup = _supervisor(tmp_path, [ProcessSpec(name="mute", argv=SLEEPER)], startup_grace_s=0.5)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import contextlib
 import os
 import signal
 import subprocess
@@ -12,75 +11,9 @@ from pathlib import Path
 
 import pytest
 
-from conftest import HERE, child_env, endpoint, free_port, wait_for
 from cross import codec, keys
-from cross.config import SessionConfig
-from cross.messages import Pose, Status
-from cross.session import open_session
-
-DATA = HERE / "data"
-
-
-class Launch:
-    """``cross launch`` of a compose file on a fresh port, with a client session on its hub."""
-
-    def __init__(self, compose: str, run_folder: Path, *extra: str):
-        port = free_port()
-        self.hub = endpoint(port)
-        self.proc = subprocess.Popen(
-            [sys.executable, "-m", "cross.cli", "launch", str(DATA / compose),
-             "--set", f'zenoh.listen=["{self.hub}"]', "--set", f'run.folder="{run_folder}"', *extra],
-            env=child_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-            start_new_session=True,
-        )
-        self._closing = contextlib.ExitStack()
-        self.session = self._closing.enter_context(
-            open_session(SessionConfig(mode="peer", listen=[], connect=[self.hub]))
-        )
-        self.decoder = codec.Decoder()
-
-    def status(self) -> dict[str, object] | None:
-        """The manager's processes by name, or None if it did not answer."""
-        for reply in self.session.get(keys.manager_status_key("*"), timeout=1.0):
-            if reply.ok is not None:
-                msg = self.decoder.decode("status", reply.ok.payload.to_bytes(), Status)
-                if msg is not None:
-                    return {p.name: p for p in msg.processes}
-        return None
-
-    def until(self, predicate, timeout_s: float):
-        """The status of the first answer that satisfies ``predicate`` within ``timeout_s``."""
-        return wait_for(lambda: (s := self.status()) is not None and predicate(s) and s, timeout_s, 0.05)
-
-    def stop(self) -> tuple[int, str, str]:
-        if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGTERM)
-        out, err = self.proc.communicate(timeout=20)
-        return self.proc.returncode, out, err
-
-    def close(self) -> None:
-        """Kill the manager's group if it still runs; close the client session."""
-        if self.proc.poll() is None:
-            os.killpg(self.proc.pid, signal.SIGKILL)
-        self.proc.wait(10)
-        self._closing.close()
-
-
-@pytest.fixture
-def launch(tmp_path):
-    started: list[Launch] = []
-
-    def start(compose: str, *extra: str) -> Launch:
-        started.append(Launch(compose, tmp_path / "runs", *extra))
-        return started[-1]
-
-    yield start
-    for item in started:
-        item.close()
-
-
-def _running(names):
-    return lambda s: all(s[n].state == "running" for n in names)
+from cross.messages import Pose
+from cross_harness import DATA, all_running, child_env, wait_for
 
 
 def _alive(pid: int) -> bool:
@@ -97,7 +30,7 @@ def _alive(pid: int) -> bool:
 @pytest.mark.slow
 def test_a_killed_role_is_back_within_2_s(launch):
     run = launch("echoes.toml")
-    status = run.until(_running(["blue-1-echo", "blue-2-echo", "red-1-ticker"]), 30)
+    status = run.until(all_running(["blue-1-echo", "blue-2-echo", "red-1-ticker"]), 30)
     assert status, "the roles never all ran"
     old = status["blue-1-echo"].pid
     os.kill(old, signal.SIGKILL)
@@ -115,7 +48,7 @@ def test_a_killed_role_is_back_within_2_s(launch):
 @pytest.mark.slow
 def test_a_stopped_role_is_found_by_its_heartbeat_and_restarted_within_3_s(launch):
     run = launch("echoes.toml")
-    status = run.until(_running(["blue-1-echo", "blue-2-echo"]), 30)
+    status = run.until(all_running(["blue-1-echo", "blue-2-echo"]), 30)
     assert status
     old = status["blue-2-echo"].pid
     os.kill(old, signal.SIGSTOP)
@@ -131,7 +64,7 @@ def test_a_stopped_role_is_found_by_its_heartbeat_and_restarted_within_3_s(launc
 
 
 @pytest.mark.slow
-def test_a_crash_loop_ends_fatal_while_the_others_keep_running(launch):
+def test_a_crash_loop_ends_fatal_while_the_others_keepall_running(launch):
     run = launch("crashloop.toml")
     status = run.until(lambda s: s["crasher"].state == "fatal", 30)
     assert status, "the crash loop never went FATAL"
@@ -155,7 +88,7 @@ def test_a_crash_loop_ends_fatal_while_the_others_keep_running(launch):
 @pytest.mark.slow
 def test_shutdown_stops_every_process_in_reverse_order_and_leaves_none_behind(launch, tmp_path):
     run = launch("echoes.toml")
-    status = run.until(_running(["blue-1-echo", "blue-2-echo", "red-1-ticker"]), 30)
+    status = run.until(all_running(["blue-1-echo", "blue-2-echo", "red-1-ticker"]), 30)
     assert status
     pids = [p.pid for p in status.values()]
     code, _, err = run.stop()
@@ -170,7 +103,7 @@ def test_shutdown_stops_every_process_in_reverse_order_and_leaves_none_behind(la
 @pytest.mark.slow
 def test_a_killed_manager_leaves_no_orphan(launch):
     run = launch("echoes.toml")
-    status = run.until(_running(["blue-1-echo", "blue-2-echo", "red-1-ticker"]), 30)
+    status = run.until(all_running(["blue-1-echo", "blue-2-echo", "red-1-ticker"]), 30)
     assert status
     os.kill(run.proc.pid, signal.SIGKILL)
     pids = [p.pid for p in status.values()]

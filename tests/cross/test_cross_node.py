@@ -7,14 +7,12 @@ import signal
 import threading
 import time
 
-import zenoh
-
-from conftest import alive, role_command, wait_for
 from cross import codec, keys
 from cross.messages import Heartbeat, Odometry, Pose, TeamState
 from cross.node import Input, OnTick, Output, RoleContext, run_roles
 from cross.shutdown import Shutdown
-from testroles import Teammates
+from cross_harness import alive, role_command, wait_for
+from cross_roles import Teammates
 
 PING = keys.data_key("blue", 1, "echo", "ping")
 PONG = keys.data_key("blue", 1, "echo", "pong")

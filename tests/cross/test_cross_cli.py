@@ -6,13 +6,11 @@ import json
 import subprocess
 import sys
 
-import msgspec
 import pytest
 
-from conftest import child_env, wait_for
 from cross.cli import main
 from cross.messages import ALL, schema_of
-from test_manager import Launch, _running
+from cross_harness import Launch, all_running, child_env, endpoint, free_port
 
 
 def test_schema_describes_every_message(capsys):
@@ -32,7 +30,7 @@ def _cross(*args: str, timeout_s: float = 60) -> subprocess.CompletedProcess:
 def test_status_and_echo_read_a_running_launch(tmp_path):
     run = Launch("echoes.toml", tmp_path / "runs")
     try:
-        assert run.until(_running(["blue-1-echo", "blue-2-echo", "red-1-ticker"]), 30)
+        assert run.until(all_running(["blue-1-echo", "blue-2-echo", "red-1-ticker"]), 30)
         done = _cross("status", "--json", "--zenoh-connect", run.hub)
         assert done.returncode == 0, done.stderr
         (status,) = json.loads(done.stdout)
@@ -55,8 +53,6 @@ def test_status_and_echo_read_a_running_launch(tmp_path):
 
 
 def test_status_without_a_manager_says_so(tmp_path):
-    from conftest import endpoint, free_port
-
     done = _cross("status", "--timeout-s", "0.5", "--zenoh-mode", "peer", "--zenoh-connect", endpoint(free_port()))
     assert done.returncode == 1 and "no manager answered" in done.stderr
 

@@ -8,10 +8,9 @@ import queue
 import numpy as np
 import pytest
 
-from conftest import wait_for
 from cross import codec, keys
 from cross.messages import Odometry, Pose
-from test_manager import Launch
+from cross_harness import Launch, wait_for
 
 ROBOTS = (1, 2, 3)
 TICKS = 30

@@ -8,11 +8,11 @@ import sys
 
 import pytest
 
-from conftest import HERE, child_env
 from cross import compose
 from cross.cli import main
+from cross_harness import DATA, child_env
 
-MATCH = HERE / "data" / "match_like.toml"
+MATCH = DATA / "match_like.toml"
 
 
 def _argv_params(spec):

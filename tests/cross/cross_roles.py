@@ -1,7 +1,5 @@
-"""Tiny roles for the runtime's tests, runnable as ``python -m testroles.<name>`` style entries.
-
-Run one with ``python -m testroles echo --team blue --robot 1 ...`` (PYTHONPATH=tests/cross).
-"""
+"""Tiny roles for the runtime's tests: ``python -m cross_roles --team blue --robot 1
+--params-json '{"role": "echo"}'`` (with tests/cross on PYTHONPATH); ``role`` picks one."""
 
 from __future__ import annotations
 

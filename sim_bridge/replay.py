@@ -8,6 +8,7 @@ track so far, and the ball with its track.
 
 from __future__ import annotations
 
+import importlib.util
 import math
 import sys
 from pathlib import Path
@@ -136,9 +137,7 @@ def main(recording_file: str, out: str, frames: int) -> int:
     if not recording.truths:
         print(f"error: {recording_file}: the recording holds no truth line", file=sys.stderr)
         return 2
-    try:
-        import matplotlib  # noqa: F401
-    except ImportError:
+    if importlib.util.find_spec("matplotlib") is None:
         print("error: replay needs matplotlib: install the plot extra (pip install 'cross-qcbr[plot]')", file=sys.stderr)
         return 2
     if target.suffix == ".gif":

@@ -9,7 +9,6 @@ real roles; it runs under the ``cross`` node shell like any role::
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from typing import Any
 

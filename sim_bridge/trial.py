@@ -33,7 +33,7 @@ from sim_bridge.proprioception import Proprioception
 from sim_bridge.referee import Outcome, Referee
 from sim_bridge.robot import SimRobot
 from sim_bridge.scenario import Placement, Scenario
-from sim_bridge.world import World
+from sim_bridge.world import BallSample, World
 
 IDLE = Command()
 GOALPOST_AIM_Z_M = 0.3  # rays aim below the camera and above the ball
@@ -80,6 +80,13 @@ class Trial:
         self.robots: list[SimRobot] = []
         self.tick = first_tick
         self.sim_time_s = 0.0
+        self._senses: list[Proprioception] = []
+        self._camera_rngs: list[np.random.Generator] = []
+        self._joints: dict[int, list[float]] = {}
+        self._posts: list[tuple[float, float]] = []
+        self._contacts: set[tuple[int, int]] = set()
+        self._referee = Referee(scenario.attacking_team, scenario.time_limit_s)
+        self._placements = [_nominal(p) for p in scenario.robots if p.key not in absent]
 
     def __enter__(self) -> Trial:
         return self
@@ -95,11 +102,6 @@ class Trial:
     @property
     def outcome(self) -> Outcome | None:
         return self._referee.outcome
-
-    @property
-    def keys(self) -> list[str]:
-        """The present robots, in scenario order."""
-        return [robot.key for robot in self.robots]
 
     def reset(self) -> Observation:
         """Build the world, place robots and ball with this trial's perturbation, start the clock."""
@@ -130,13 +132,12 @@ class Trial:
             self._senses.append(Proprioception(np.random.default_rng(sense_ss)))
         bx, by = placement_rng.uniform(-perturb.ball_m, perturb.ball_m, 2)
         world.place_ball(scenario.ball.x_m + float(bx), scenario.ball.y_m + float(by))
-        self._joints: dict[int, list[float]] = {}
+        self._joints = {}
         for robot in self.robots:
             self._pose_joints(robot)
         self._posts = [(post.x_m, post.y_m) for post in world.goalposts]
-        self._contacts: set[tuple[int, int]] = set()
+        self._contacts = set()
         self._referee = Referee(scenario.attacking_team, scenario.time_limit_s)
-        self._placements = [_nominal(p) for p in scenario.robots if p.key not in self.absent]
         self.tick = self.first_tick
         self.sim_time_s = 0.0
         self._ball = world.ball_sample()
@@ -195,7 +196,7 @@ class Trial:
         for robot, (x, y) in zip(self.robots, collisions.separate(positions, pairs, self._posts)):
             robot.x_m, robot.y_m = x, y
 
-    def _step_physics(self, before: list[tuple[float, float, float]], ball) -> None:
+    def _step_physics(self, before: list[tuple[float, float, float]], ball: BallSample) -> None:
         world = self.world
         assert world is not None
         smooth = []
@@ -224,7 +225,7 @@ class Trial:
             assert self.world is not None
             for index, angle in enumerate(angles):
                 if last is None or last[index] != angle:
-                    self.world.client.resetJointState(robot.body, index, angle)
+                    self.world.set_joint(robot.body, index, angle)
             self._joints[robot.body] = angles
 
     def _targets(self) -> list[camera.Target]:

@@ -162,9 +162,9 @@ class World:
         position, orientation = humanoid.base_pose(x_m, y_m, theta_rad, fallen)
         self.client.resetBasePositionAndOrientation(body, position, orientation)
 
-    def set_joints(self, body: int, angles: list[float]) -> None:
-        for index, angle in enumerate(angles):
-            self.client.resetJointState(body, index, angle)
+    def set_joint(self, body: int, index: int, angle_rad: float) -> None:
+        """Set a visual joint of a robot (kinematically: no motor, no velocity)."""
+        self.client.resetJointState(body, index, angle_rad)
 
     def place_ball(self, x_m: float, y_m: float) -> None:
         self.client.resetBasePositionAndOrientation(self.ball, (x_m, y_m, BALL_RADIUS_M), (0, 0, 0, 1))
@@ -180,10 +180,6 @@ class World:
         (x, y, z), _ = self.client.getBasePositionAndOrientation(self.ball)
         (vx, vy, _), _ = self.client.getBaseVelocity(self.ball)
         return BallSample(x, y, z, vx, vy)
-
-    def touching(self, body: int) -> bool:
-        """Whether the ball is in contact with ``body`` after the last step."""
-        return bool(self.client.getContactPoints(self.ball, body))
 
     def first_hits(self, starts: list[tuple[float, float, float]], ends: list[tuple[float, float, float]]) -> list[int]:
         """One batched ray test: the body id each ray hits first, -1 for none."""

@@ -20,6 +20,7 @@ from collections.abc import Sequence
 from importlib.metadata import entry_points
 
 import msgspec
+import zenoh
 
 from cross import keys
 from cross.compose import ComposeError
@@ -118,6 +119,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return args.run(args)
     except (ComposeError, ConfigError, keys.KeyChunkError) as exc:
         print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except zenoh.ZError as exc:  # e.g. a malformed key expression given to echo
+        print(f"error: zenoh: {exc}".replace("\n", " "), file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         return 130

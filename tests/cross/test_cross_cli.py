@@ -64,3 +64,9 @@ def test_bench_reports_typed_and_raw_round_trips_of_the_same_run(capsys):
         assert 0 < result[kind]["p50"] <= result[kind]["p99"]
     assert result["typed_over_raw_p50"] == pytest.approx(result["typed_rtt_us"]["p50"] / result["raw_rtt_us"]["p50"], abs=0.01)
     assert 5 < result["rss_mb"] < 500
+
+
+def test_echo_of_a_malformed_key_expression_is_one_line_and_exit_code_2():
+    done = _cross("echo", "cross//bad", "--zenoh-mode", "peer", "--zenoh-connect", endpoint(free_port()))
+    assert done.returncode == 2
+    assert done.stderr.startswith("error: zenoh:") and done.stderr.count("\n") == 1

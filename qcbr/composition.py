@@ -25,6 +25,10 @@ from typing import Iterable
 import numpy as np
 
 from qcbr.eopra import M, converse, parse_relation
+from qcbr.errors import QcbrError
+
+#: Largest granularity served: the tensors grow as (4m)³.
+MAX_M = 32
 
 __all__ = [
     "compose",
@@ -80,6 +84,8 @@ def algebra_tensors(m: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
     Built with numpy over all index triples; arrays are read-only because they are shared.
     """
+    if not 1 <= m <= MAX_M:
+        raise QcbrError(f"granularity m must be an integer in 1..{MAX_M}, got {m}")
     n = 4 * m
     a, b, c = np.meshgrid(np.arange(n), np.arange(n), np.arange(n), indexing="ij")
     turn_t = _turn_array(a, b, c, m)
@@ -132,6 +138,7 @@ def compose(r1: str, r2: str, m: int = M) -> frozenset[str]:
 
     ``r1`` is A∠B and ``r2`` is B∠C, named ``i_j`` or ``s_k``; a bad name raises QcbrError.
     """
+    algebra_tensors(m)  # checks m
     kind1, i, j = parse_relation(r1, m)
     kind2, k, l = parse_relation(r2, m)
     if kind1 == "s" and kind2 == "s":

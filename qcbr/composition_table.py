@@ -27,6 +27,8 @@ from qcbr.errors import QcbrError
 
 FORMAT = "qcbr-opra-composition"
 FORMAT_VERSION = 1  # bump whenever the algebra or the layout changes: old cache files are ignored
+#: Largest granularity of a whole table: its size grows as (4m)⁴ (m = 8 is about 150 MB).
+MAX_TABLE_M = 8
 
 
 def default_cache_dir() -> Path:
@@ -45,8 +47,8 @@ def build_bits(m: int) -> np.ndarray:
     one i at a time with two float32 matrix products; entries involving a shared position come from
     the qualitative-addition tensor.
     """
-    if m < 1:
-        raise QcbrError(f"granularity m must be a positive integer, got {m}")
+    if not 1 <= m <= MAX_TABLE_M:
+        raise QcbrError(f"a whole composition table needs m in 1..{MAX_TABLE_M}, got {m}")
     turn_t, tri, add = algebra_tensors(m)
     n = 4 * m
     r = relation_count(m)
@@ -121,11 +123,10 @@ class CompositionTable:
 
     def index(self, name: str) -> int:
         """The relation index of a name; a bad name raises QcbrError."""
-        try:
-            return self._index[name]
-        except KeyError:
-            parse_relation(name, self.m)  # raises the one-line explanation
-            raise
+        index = self._index.get(name)
+        if index is None:
+            parse_relation(name, self.m)  # every name it accepts is in the table: this raises
+        return index
 
     def entry_indices(self, i1: int, i2: int) -> np.ndarray:
         """The relation indices in the composition of relations ``i1`` and ``i2`` (ascending)."""

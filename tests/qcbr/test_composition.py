@@ -272,9 +272,12 @@ def test_cli_compose_table(tmp_path, capsys):
         (["compose", "0_0", "9_9", "--m", "1"], "unknown OPRA_1 relation '9_9'"),
         (["compose", "0_0", "0_0", "--m", "0"], "--m must be a positive integer"),
         (["compose", "--table", "--m", "1"], "--table needs --out"),
+        (["compose", "0_0", "0_0", "--m", "33"], "granularity m must be an integer in 1..32"),
+        (["compose", "--table", "--m", "9", "--out", "{tmp}/t.comp"], "needs m in 1..8"),
     ],
 )
-def test_cli_errors_are_one_line_exit_2(argv, message, capsys):
+def test_cli_errors_are_one_line_exit_2(argv, message, capsys, tmp_path):
+    argv = [a.replace("{tmp}", str(tmp_path)) for a in argv] + ["--cache-dir", str(tmp_path)]
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert message in err and err.count("\n") == 1

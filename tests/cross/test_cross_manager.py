@@ -64,7 +64,7 @@ def test_a_stopped_role_is_found_by_its_heartbeat_and_restarted_within_3_s(launc
 
 
 @pytest.mark.slow
-def test_a_crash_loop_ends_fatal_while_the_others_keepall_running(launch):
+def test_a_crash_loop_ends_fatal_while_the_others_keep_running(launch):
     run = launch("crashloop.toml")
     status = run.until(lambda s: s["crasher"].state == "fatal", 30)
     assert status, "the crash loop never went FATAL"

@@ -22,8 +22,11 @@ from collections.abc import Iterable
 
 import msgspec
 
+from cross import keys
 from cross.messages import Imu, Intent, Percepts, Pose, TeamState
+from cross.node import Input, OnTick, Output, RoleContext, main
 from processes.field import to_field
+from processes.roles import OncePerTick, only, params_of, same_tick
 
 
 BALL_FRESH_S = 1.0  # a ball percept older than this is not reported as seen
@@ -100,3 +103,43 @@ class TeamBoard:
         for robot in [r for r, s in self.latest.items() if tick - s.tick > self.timeout_ticks]:
             del self.latest[robot]
         return [self.latest[r] for r in sorted(self.latest)]
+
+
+class CommunicationRole:
+    """Communication under the node shell: steps on each intent, with that tick's pose, percepts
+    and IMU, and sends this robot's state on the team channel."""
+
+    name = "communication"
+
+    def __init__(self, ctx: RoleContext) -> None:
+        self.once = OncePerTick()
+        self.communication = Communication(ctx.team, ctx.robot,
+                                           params_of(self.name, ctx.params, CommunicationParams))
+
+        def mine(role: str, topic: str) -> str:
+            return keys.data_key(ctx.team, ctx.robot, role, topic)
+
+        self.inputs = {
+            "intent": Input(mine("decision", "intent"), Intent),
+            "pose": same_tick(mine("localization", "pose"), Pose),
+            "percepts": same_tick(mine("vision", "percepts"), Percepts),
+            "imu": same_tick(keys.sim_key(ctx.team, ctx.robot, "imu"), Imu),
+        }
+        self.outputs = {"team": Output(mine(self.name, "team"), TeamState)}
+        self.trigger = OnTick("intent")
+
+    def step(self, tick: int, inputs: dict) -> dict:
+        return self.once(tick, lambda: self._step(tick, inputs))
+
+    def _step(self, tick: int, inputs: dict) -> dict:
+        state = self.communication.step(tick, inputs["intent"], only(inputs["pose"]),
+                                        only(inputs["percepts"]), only(inputs["imu"]))
+        return {} if state is None else {"team": state}
+
+
+def make_role(ctx: RoleContext) -> CommunicationRole:
+    return CommunicationRole(ctx)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main(make_role))

@@ -15,14 +15,17 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Iterable, Mapping
-from typing import Any
+from typing import Any, Literal
 
 import msgspec
 
+from cross import keys
 from cross.config import ConfigError
 from cross.messages import Assignment, Imu, Intent, Percepts, Pose, Referee, TeamState
+from cross.node import Input, OnTick, Output, RoleContext, main
 from processes.communication import TeamBoard, seen_ball_distance_m
 from processes.election import Claim, Election
+from processes.roles import OncePerTick, only, params_of, same_tick
 from processes.strategies.defender import Defender, DefenderParams
 from processes.strategies.goalie import Goalie, GoalieParams
 from processes.strategies.reactive import Reactive, ReactiveParams
@@ -36,7 +39,7 @@ class DecisionParams(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     period_s: float = 0.05
     teammate_timeout_s: float = 2.0
     hysteresis_m: float = 0.3
-    strategy: dict[str, Any] = {}  # the chosen strategy's own parameters
+    strategy_params: dict[str, Any] = {}  # the chosen strategy's own parameters
 
 
 def _reactive(params: Mapping[str, Any]) -> Reactive:
@@ -80,7 +83,7 @@ class Decision:
                  params: DecisionParams | None = None) -> None:
         self.team, self.robot = team, robot
         self.p = params or DecisionParams()
-        self.strategy = make_strategy(strategy, self.p.strategy)
+        self.strategy = make_strategy(strategy, self.p.strategy_params)
         self.board = TeamBoard(team, robot, self.p.teammate_timeout_s, self.p.period_s)
         self.election = Election(self.p.hysteresis_m) if strategy in TEAM_STRATEGIES else None
         self.reset()
@@ -127,3 +130,69 @@ class Decision:
             if t.robot == coordinator:
                 return next((a for a in t.assignments if a.robot == self.robot), None)
         return None
+
+
+class DecisionRoleParams(msgspec.Struct, kw_only=True):
+    """The decision process's parameters (compose: the team entry's params)."""
+
+    strategy: str = "reactive"
+    team_robots: list[int] = []  # every robot of this team in the launch, this one included
+    mode: Literal["lockstep", "realtime"] = "lockstep"
+    team_deadline_s: float = 1.0  # how long a lockstep step waits for a silent teammate
+
+
+class DecisionRole:
+    """Decision under the node shell: steps on each pose, with that tick's percepts, IMU and
+    referee, and the teammates' team-channel states.
+
+    In lockstep the states of the previous tick of the teammates in ``team_robots`` are a
+    synchronised input (so every run sees the same ones); in realtime, or with no teammates, they
+    are whatever arrived since the last step.
+    """
+
+    name = "decision"
+
+    def __init__(self, ctx: RoleContext) -> None:
+        self.once = OncePerTick()
+        wiring = params_of(self.name, ctx.params, DecisionRoleParams)
+        self.decision = Decision(ctx.team, ctx.robot, wiring.strategy,
+                                 params_of(self.name, ctx.params, DecisionParams))
+
+        def mine(role: str, topic: str) -> str:
+            return keys.data_key(ctx.team, ctx.robot, role, topic)
+
+        team_key = f"cross/{keys.team_chunk(ctx.team)}/*/communication/team"
+        mates = tuple(keys.data_key(ctx.team, r, "communication", "team")
+                      for r in wiring.team_robots if r != ctx.robot)
+        if wiring.mode == "lockstep" and mates:
+            team = Input(team_key, TeamState, kind="sync", publishers=mates, lag=1,
+                         deadline_s=wiring.team_deadline_s)
+        else:
+            team = Input(team_key, TeamState, kind="fifo")
+        self.inputs = {
+            "pose": Input(mine("localization", "pose"), Pose),
+            "percepts": same_tick(mine("vision", "percepts"), Percepts),
+            "imu": same_tick(keys.sim_key(ctx.team, ctx.robot, "imu"), Imu),
+            "referee": same_tick(keys.SIM_REFEREE, Referee),
+            "team": team,
+        }
+        self.outputs = {"intent": Output(mine(self.name, "intent"), Intent)}
+        self.trigger = OnTick("pose")
+
+    def step(self, tick: int, inputs: dict) -> dict:
+        return self.once(tick, lambda: self._step(tick, inputs))
+
+    def _step(self, tick: int, inputs: dict) -> dict:
+        team = inputs["team"]
+        states = list(team.values()) if isinstance(team, dict) else team
+        intent = self.decision.step(tick, only(inputs["percepts"]), inputs["pose"], states,
+                                    only(inputs["referee"]), only(inputs["imu"]))
+        return {"intent": intent}
+
+
+def make_role(ctx: RoleContext) -> DecisionRole:
+    return DecisionRole(ctx)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main(make_role))

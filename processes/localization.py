@@ -25,7 +25,10 @@ import msgspec
 import numpy as np
 
 from cross.messages import Odometry, Percepts, Pose, Referee
+from cross import keys
+from cross.node import Input, OnTick, Output, RoleContext, main
 from processes.field import GOALPOSTS, HALF_LENGTH_M, HALF_WIDTH_M, relative_motion, wrap_array
+from processes.roles import OncePerTick, only, params_of, same_tick
 
 _POST_XY = np.array([(x, y) for x, y, _ in GOALPOSTS])
 _POST_SIDE = np.array([side for _, _, side in GOALPOSTS])
@@ -233,21 +236,35 @@ class Localization:
         return poses
 
     def estimate(self) -> Pose:
-        """The mean of the densest cluster of particles, with the spread of the whole cloud."""
+        """The mean of the densest cluster of particles, with the spread of the whole cloud.
+
+        The cluster is found on a grid of ``cluster_radius_m`` cells: the 3 x 3 block of cells
+        holding the most weight, then the particles within the radius of that block's mean.
+        """
         pts, w = self.particles, self.weights
-        seeds = pts[:: max(1, len(pts) // 64)]
-        d2 = ((seeds[:, None, :2] - pts[None, :, :2]) ** 2).sum(axis=2)
-        near = d2 <= self.p.cluster_radius_m**2
-        best = seeds[int(np.argmax(near.astype(float) @ w))]
-        member = ((pts[:, :2] - best[:2]) ** 2).sum(axis=1) <= self.p.cluster_radius_m**2
+        cell = self.p.cluster_radius_m
+        x0, y0 = -HALF_LENGTH_M - _MARGIN_M - cell, -HALF_WIDTH_M - _MARGIN_M - cell
+        nx = int(math.ceil(-2 * x0 / cell)) + 1
+        ny = int(math.ceil(-2 * y0 / cell)) + 1
+        ix = np.clip(((pts[:, 0] - x0) / cell).astype(int), 1, nx - 2)
+        iy = np.clip(((pts[:, 1] - y0) / cell).astype(int), 1, ny - 2)
+        grid = np.bincount(ix * ny + iy, weights=w, minlength=nx * ny).reshape(nx, ny)
+        padded = np.pad(grid, 1)
+        block = sum(padded[1 + dx:1 + dx + nx, 1 + dy:1 + dy + ny] for dx in (-1, 0, 1) for dy in (-1, 0, 1))
+        bx, by = np.unravel_index(int(np.argmax(block)), block.shape)
+        in_block = (np.abs(ix - bx) <= 1) & (np.abs(iy - by) <= 1)
+        centre = (w * in_block) @ pts[:, :2] / max(float(w @ in_block), 1e-300)
+        member = ((pts[:, :2] - centre) ** 2).sum(axis=1) <= cell**2
         wm = w * member
-        wm = wm / wm.sum()
+        total = float(wm.sum())
+        wm = wm / total if total > 0 else w
         x, y = float(wm @ pts[:, 0]), float(wm @ pts[:, 1])
-        theta = math.atan2(float(wm @ np.sin(pts[:, 2])), float(wm @ np.cos(pts[:, 2])))
+        sin, cos = np.sin(pts[:, 2]), np.cos(pts[:, 2])
+        theta = math.atan2(float(wm @ sin), float(wm @ cos))
 
         mean_xy = w @ pts[:, :2]
         spread_m = math.sqrt(float(w @ ((pts[:, :2] - mean_xy) ** 2).sum(axis=1)))
-        resultant = math.hypot(float(w @ np.sin(pts[:, 2])), float(w @ np.cos(pts[:, 2])))
+        resultant = math.hypot(float(w @ sin), float(w @ cos))
         spread_rad = math.sqrt(max(0.0, -2.0 * math.log(max(resultant, 1e-12))))
         return Pose(tick=self.tick, x_m=x, y_m=y, theta_rad=theta,
                     spread_m=spread_m, spread_rad=spread_rad)
@@ -256,3 +273,38 @@ class Localization:
 def hash_seed(*parts: int) -> int:
     """A seed derived from several integers (seed, trial, robot), stable across runs."""
     return int(np.random.SeedSequence([abs(int(p)) for p in parts]).generate_state(1)[0])
+
+
+class LocalizationRole:
+    """Localization under the node shell: steps on each percepts message, with that tick's
+    odometry and referee (whose placements start each trial)."""
+
+    name = "localization"
+
+    def __init__(self, ctx: RoleContext) -> None:
+        self.once = OncePerTick()
+        self.localization = Localization(ctx.team, ctx.robot,
+                                         params_of(self.name, ctx.params, LocalizationParams))
+        self.inputs = {
+            "percepts": Input(keys.data_key(ctx.team, ctx.robot, "vision", "percepts"), Percepts),
+            "odometry": same_tick(keys.sim_key(ctx.team, ctx.robot, "odometry"), Odometry),
+            "referee": same_tick(keys.SIM_REFEREE, Referee),
+        }
+        self.outputs = {"pose": Output(keys.data_key(ctx.team, ctx.robot, self.name, "pose"), Pose)}
+        self.trigger = OnTick("percepts")
+
+    def step(self, tick: int, inputs: dict) -> dict:
+        return self.once(tick, lambda: self._step(tick, inputs))
+
+    def _step(self, tick: int, inputs: dict) -> dict:
+        pose = self.localization.step(inputs["percepts"], only(inputs["odometry"]), only(inputs["referee"]))
+        pose.tick = tick
+        return {"pose": pose}
+
+
+def make_role(ctx: RoleContext) -> LocalizationRole:
+    return LocalizationRole(ctx)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main(make_role))

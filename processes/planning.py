@@ -24,8 +24,11 @@ import math
 
 import msgspec
 
-from cross.messages import Action, Intent, Motion, Odometry, Percepts, Pose
+from cross import keys
+from cross.messages import Action, Intent, Motion, Odometry, Percepts, Pose, Referee
+from cross.node import Input, OnTick, Output, RoleContext, main
 from processes.field import HALF_LENGTH_M, attack_sign, to_field, to_robot, wrap
+from processes.roles import OncePerTick, TrialWatch, only, params_of, same_tick
 from qcbr.eopra import REGIONS, distance_bounds, parse_label
 
 _FAR_CLASS_M = 0.5  # how far beyond 3 m the open-ended "ft" class is taken to be
@@ -242,3 +245,46 @@ def label_point(label: str) -> tuple[float, float]:
     r = lo + _FAR_CLASS_M if math.isinf(hi) else (lo + hi) / 2
     angle = REGIONS.index(region) * math.pi / 4
     return r * math.cos(angle), r * math.sin(angle)
+
+
+class PlanningRole:
+    """Planning under the node shell: steps on each intent, with that tick's percepts, pose and
+    odometry."""
+
+    name = "planning"
+
+    def __init__(self, ctx: RoleContext) -> None:
+        self.once = OncePerTick()
+        self.planning = Planning(ctx.team, params_of(self.name, ctx.params, PlanningParams))
+        self.trials = TrialWatch()
+
+        def mine(role: str, topic: str) -> str:
+            return keys.data_key(ctx.team, ctx.robot, role, topic)
+
+        self.inputs = {
+            "intent": Input(mine("decision", "intent"), Intent),
+            "percepts": same_tick(mine("vision", "percepts"), Percepts),
+            "pose": same_tick(mine("localization", "pose"), Pose),
+            "odometry": same_tick(keys.sim_key(ctx.team, ctx.robot, "odometry"), Odometry),
+            "referee": same_tick(keys.SIM_REFEREE, Referee),
+        }
+        self.outputs = {"motion": Output(mine(self.name, "motion"), Motion)}
+        self.trigger = OnTick("intent")
+
+    def step(self, tick: int, inputs: dict) -> dict:
+        return self.once(tick, lambda: self._step(tick, inputs))
+
+    def _step(self, tick: int, inputs: dict) -> dict:
+        if self.trials.new_trial(tick, only(inputs["referee"])):
+            self.planning.reset()
+        motion = self.planning.step(inputs["intent"], only(inputs["percepts"]), only(inputs["pose"]),
+                                    only(inputs["odometry"]))
+        return {"motion": motion}
+
+
+def make_role(ctx: RoleContext) -> PlanningRole:
+    return PlanningRole(ctx)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main(make_role))

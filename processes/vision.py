@@ -18,9 +18,12 @@ import msgspec
 import numpy as np
 
 from cross.messages import (
-    BallPercept, Camera, Detection, GoalpostPercept, Head, Odometry, Percepts, RobotPercept,
+    BallPercept, Camera, Detection, GoalpostPercept, Head, Odometry, Percepts, Referee, RobotPercept,
 )
+from cross import keys
+from cross.node import Input, OnTick, Output, RoleContext, main
 from processes.field import polar_to_xy, relative_motion, wrap
+from processes.roles import OncePerTick, TrialWatch, only, params_of, same_tick
 
 
 class VisionParams(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
@@ -223,3 +226,42 @@ class Vision:
         step = max(-rate * dt_s, min(rate * dt_s, wanted - current))
         self.pan_rad = max(-limit, min(limit, current + step))
         return Head(tick=tick, pan_rad=self.pan_rad, tilt_rad=self.p.tilt_rad)
+
+
+class VisionRole:
+    """Vision under the node shell: steps on each camera frame, with that tick's odometry and
+    referee (a new trial forgets the ball)."""
+
+    name = "vision"
+
+    def __init__(self, ctx: RoleContext) -> None:
+        self.once = OncePerTick()
+        self.vision = Vision(params_of(self.name, ctx.params, VisionParams))
+        self.trials = TrialWatch()
+        self.inputs = {
+            "camera": Input(keys.sim_key(ctx.team, ctx.robot, "camera"), Camera),
+            "odometry": same_tick(keys.sim_key(ctx.team, ctx.robot, "odometry"), Odometry),
+            "referee": same_tick(keys.SIM_REFEREE, Referee),
+        }
+        self.outputs = {
+            "percepts": Output(keys.data_key(ctx.team, ctx.robot, self.name, "percepts"), Percepts),
+            "head": Output(keys.data_key(ctx.team, ctx.robot, self.name, "head"), Head),
+        }
+        self.trigger = OnTick("camera")
+
+    def step(self, tick: int, inputs: dict) -> dict:
+        return self.once(tick, lambda: self._step(tick, inputs))
+
+    def _step(self, tick: int, inputs: dict) -> dict:
+        if self.trials.new_trial(tick, only(inputs["referee"])):
+            self.vision.reset()
+        percepts, head = self.vision.step(inputs["camera"], only(inputs["odometry"]))
+        return {"percepts": percepts, "head": head}
+
+
+def make_role(ctx: RoleContext) -> VisionRole:
+    return VisionRole(ctx)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main(make_role))

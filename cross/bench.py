@@ -1,7 +1,8 @@
 """``cross bench transport``: round trips between two processes over loopback, typed against raw.
 
-Both measurements run in the same invocation with the same pattern, so their ratio is the cost
-of the runtime: this process publishes a ping and waits for the answer; a subprocess answers it.
+This process publishes a ping and waits for its answer from a subprocess, for two kinds of round
+trip measured in the same run, interleaved in blocks so that load from elsewhere hits both alike;
+their ratio is the cost of the runtime:
 
 - **raw**: the answer is the ping's bytes, put back by the subprocess's main thread after a zenoh
   callback handed the sample over;
@@ -9,7 +10,8 @@ of the runtime: this process publishes a ping and waits for the answer; a subpro
   echo role (hand-off, decode, step, encode, publish), and this side decodes the answer.
 
 Prints ``{"typed_rtt_us": {"p50", "p99"}, "raw_rtt_us": {...}, "typed_over_raw_p50": ...,
-"typed_over_raw_p99": ..., "round_trips": ..., "rss_mb": ...}``, where ``rss_mb`` is the resident size of the node-shell subprocess.
+"typed_over_raw_p99": ..., "round_trips": ..., "rss_mb": ...}``; ``rss_mb`` is the resident size
+of the node-shell subprocess.
 """
 
 from __future__ import annotations
@@ -31,10 +33,14 @@ from cross.node import Input, OnTick, Output, RoleContext, run_roles
 from cross.session import open_session
 from cross.shutdown import Shutdown
 
-PING = keys.data_key("bench", 1, "pinger", "ping")
-PONG = keys.data_key("bench", 1, "echo", "pong")
-READY = keys.liveliness_key("bench", 1, "echo")
+ROUTES = {  # kind -> (ping key, pong key, liveliness token of the answering side)
+    "typed": (keys.data_key("bench", 1, "pinger", "typed"), keys.data_key("bench", 1, "echo", "pong"),
+              keys.liveliness_key("bench", 1, "echo")),
+    "raw": (keys.data_key("bench", 1, "pinger", "raw"), keys.data_key("bench", 1, "rawecho", "pong"),
+            keys.liveliness_key("bench", 1, "rawecho")),
+}
 WARMUP = 200
+BLOCK = 50  # round trips of one kind before switching to the other, so both see the same load
 _REPLY_TIMEOUT_S = 5.0
 
 
@@ -44,8 +50,9 @@ class _Echo:
     name = "echo"
 
     def __init__(self) -> None:
-        self.inputs = {"ping": Input(PING, Pose)}
-        self.outputs = {"pong": Output(PONG, Pose)}
+        ping, pong, _ = ROUTES["typed"]
+        self.inputs = {"ping": Input(ping, Pose)}
+        self.outputs = {"pong": Output(pong, Pose)}
         self.trigger = OnTick("ping")
 
     def step(self, tick, inputs):
@@ -60,10 +67,11 @@ def _pong(kind: str, listen: str) -> None:
         if kind == "typed":
             run_roles(session, [(RoleContext(team="bench", robot=1), _Echo())], shutdown)
             return
+        ping, pong, ready = ROUTES["raw"]
         inbox: queue.SimpleQueue = queue.SimpleQueue()
-        pub = session.declare_publisher(PONG, express=True)
-        sub = session.declare_subscriber(PING, inbox.put)
-        token = session.liveliness().declare_token(READY)
+        pub = session.declare_publisher(pong, express=True)
+        sub = session.declare_subscriber(ping, inbox.put)
+        token = session.liveliness().declare_token(ready)
         while not shutdown:
             try:
                 sample = inbox.get(timeout=0.1)
@@ -92,57 +100,70 @@ def _percentiles(samples_us: list[float]) -> dict[str, float]:
     return {"p50": round(statistics.median(samples_us), 1), "p99": round(cuts[98], 1)}
 
 
-def _measure(kind: str, round_trips: int) -> tuple[list[float], float]:
-    """Round-trip times (µs) against a fresh ``kind`` subprocess, and its resident size (MB)."""
-    listen = _free_endpoint()
-    pong = subprocess.Popen(
-        [sys.executable, "-m", "cross.bench", "--pong", kind, "--listen", listen], start_new_session=True
-    )
-    try:
-        with open_session(SessionConfig(listen=[], connect=[listen])) as session:
-            inbox: queue.SimpleQueue = queue.SimpleQueue()
-            sub = session.declare_subscriber(PONG, inbox.put)
-            deadline = time.monotonic() + 30
-            while not any(r.ok for r in session.liveliness().get(READY, timeout=1.0)):
-                if time.monotonic() > deadline or pong.poll() is not None:
-                    raise RuntimeError(f"the {kind} answering process did not come up")
-                time.sleep(0.05)
-            pub = session.declare_publisher(PING, encoding=encoding_of(Pose) if kind == "typed" else None, express=True)
-            decoder = Decoder()
-            payload = encode(Pose(tick=0, x_m=1.0, y_m=2.0, theta_rad=0.5))
-            times: list[float] = []
-            for i in range(WARMUP + round_trips):
-                start = time.perf_counter_ns()
-                if kind == "typed":
-                    pub.put(encode(Pose(tick=i, stamp_ns=time.time_ns(), x_m=1.0, y_m=2.0, theta_rad=0.5)))
-                    reply = inbox.get(timeout=_REPLY_TIMEOUT_S)
-                    answer = decoder.decode(PONG, reply.payload.to_bytes(), Pose, str(reply.encoding))
-                    if answer is None or answer.tick != i:
-                        raise RuntimeError(f"typed round trip {i} came back as {answer!r}")
-                else:
-                    pub.put(payload)
-                    inbox.get(timeout=_REPLY_TIMEOUT_S).payload.to_bytes()
-                if i >= WARMUP:
-                    times.append((time.perf_counter_ns() - start) / 1000.0)
-            rss = _rss_mb(pong.pid)
-            sub.undeclare()
-    finally:
-        pong.terminate()
-        pong.wait(10)
-    return times, rss
+class _Pinger:
+    """This side of one kind of round trip: a publisher, and a queue its answers arrive on."""
+
+    def __init__(self, session, kind: str) -> None:
+        ping, pong, self.ready = ROUTES[kind]
+        self.kind, self.pong = kind, pong
+        self.inbox: queue.SimpleQueue = queue.SimpleQueue()
+        self.sub = session.declare_subscriber(pong, self.inbox.put)
+        self.pub = session.declare_publisher(ping, encoding=encoding_of(Pose) if kind == "typed" else None, express=True)
+        self.decoder = Decoder()
+        self.raw_payload = encode(Pose(tick=0, x_m=1.0, y_m=2.0, theta_rad=0.5))
+        self.times_us: list[float] = []
+
+    def round_trip(self, i: int, keep: bool) -> None:
+        start = time.perf_counter_ns()
+        if self.kind == "typed":
+            self.pub.put(encode(Pose(tick=i, stamp_ns=time.time_ns(), x_m=1.0, y_m=2.0, theta_rad=0.5)))
+            reply = self.inbox.get(timeout=_REPLY_TIMEOUT_S)
+            answer = self.decoder.decode(self.pong, reply.payload.to_bytes(), Pose, str(reply.encoding))
+            if answer is None or answer.tick != i:
+                raise RuntimeError(f"typed round trip {i} came back as {answer!r}")
+        else:
+            self.pub.put(self.raw_payload)
+            self.inbox.get(timeout=_REPLY_TIMEOUT_S).payload.to_bytes()
+        if keep:
+            self.times_us.append((time.perf_counter_ns() - start) / 1000.0)
+
+
+def _wait_ready(session, pinger: _Pinger, proc: subprocess.Popen) -> None:
+    deadline = time.monotonic() + 30
+    while not any(r.ok for r in session.liveliness().get(pinger.ready, timeout=1.0)):
+        if time.monotonic() > deadline or proc.poll() is not None:
+            raise RuntimeError(f"the {pinger.kind} answering process did not come up")
+        time.sleep(0.05)
 
 
 def transport(round_trips: int = 2000) -> dict[str, object]:
-    """Typed and raw round-trip percentiles measured in this run, their ratio, and the RSS of a
-    process running a node shell and its session."""
-    raw, _ = _measure("raw", round_trips)
-    typed, rss = _measure("typed", round_trips)
-    typed_pct, raw_pct = _percentiles(typed), _percentiles(raw)
+    """Typed and raw round-trip percentiles measured in this run (interleaved in blocks, so load
+    from elsewhere affects both alike), their ratios, and the RSS of the node-shell process."""
+    listen = {kind: _free_endpoint() for kind in ROUTES}
+    procs = {
+        kind: subprocess.Popen([sys.executable, "-m", "cross.bench", "--pong", kind, "--listen", listen[kind]],
+                               start_new_session=True)
+        for kind in ROUTES
+    }
+    try:
+        with open_session(SessionConfig(listen=[], connect=list(listen.values()))) as session:
+            pingers = {kind: _Pinger(session, kind) for kind in ROUTES}
+            for kind, pinger in pingers.items():
+                _wait_ready(session, pinger, procs[kind])
+            for i in range(WARMUP + round_trips):
+                for pinger in pingers.values() if (i // BLOCK) % 2 == 0 else reversed(pingers.values()):
+                    pinger.round_trip(i, keep=i >= WARMUP)
+            rss = _rss_mb(procs["typed"].pid)
+    finally:
+        for proc in procs.values():
+            proc.terminate()
+            proc.wait(10)
+    typed, raw = (_percentiles(pingers[kind].times_us) for kind in ("typed", "raw"))
     return {
-        "typed_rtt_us": typed_pct,
-        "raw_rtt_us": raw_pct,
-        "typed_over_raw_p50": round(typed_pct["p50"] / raw_pct["p50"], 2),
-        "typed_over_raw_p99": round(typed_pct["p99"] / raw_pct["p99"], 2),
+        "typed_rtt_us": typed,
+        "raw_rtt_us": raw,
+        "typed_over_raw_p50": round(typed["p50"] / raw["p50"], 2),
+        "typed_over_raw_p99": round(typed["p99"] / raw["p99"], 2),
         "round_trips": round_trips,
         "rss_mb": round(rss, 1),
     }

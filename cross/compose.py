@@ -137,7 +137,9 @@ def _check(compose: Compose, path: Path) -> None:
     names = [p.name for p in compose.process]
     for i, proc in enumerate(compose.process):
         if bool(proc.module) == bool(proc.command):
-            raise ComposeError(f"{path}: process {proc.name!r}: give exactly one of `module` and `command` - at `$.process[{i}]`")
+            raise ComposeError(
+                f"{path}: process {proc.name!r}: give exactly one of `module` and `command` - at `$.process[{i}]`"
+            )
         if names.count(proc.name) > 1:
             raise ComposeError(f"{path}: process name {proc.name!r} is used twice - at `$.process[{i}].name`")
     for i, entry in enumerate(compose.robots):
@@ -148,7 +150,9 @@ def _check(compose: Compose, path: Path) -> None:
         if not entry.robots:
             raise ComposeError(f"{path}: expected at least one robot - at `$.robots[{i}].robots`")
         if "{role}" not in entry.module and len(entry.roles) > 1:
-            raise ComposeError(f"{path}: several roles need `{{role}}` in the module - at `$.robots[{i}].module`")
+            raise ComposeError(
+                f"{path}: several roles need `{{role}}` in the module - at `$.robots[{i}].module`"
+            )
         for role in entry.role_params:
             if role not in entry.roles:
                 raise ComposeError(f"{path}: {role!r} is not one of this entry's roles - at `$.robots[{i}].role_params`")

@@ -5,9 +5,10 @@ then ``cross/sim/truth``, ``cross/sim/referee`` and last ``cross/sim/clock`` (th
 ``cross/<team>/<robot>/control/command`` and ``cross/<team>/<robot>/vision/head``.
 
 - **lockstep**: physics steps once every present robot's command for the tick (``tick`` at least
-  the tick of the sensors) has arrived, or when ``--tick-deadline-s`` passes; a missed deadline is
-  counted, logged and reported in the trial's result line, and the late robot keeps its last
-  command. With all commands in time, a seed gives the same trajectory on every run.
+  the tick of the sensors) has arrived, and its head for the tick if it sends heads, or when
+  ``--tick-deadline-s`` passes; a missed deadline is counted, logged and reported in the trial's
+  result line, and the late robot keeps its last command. With everything in time, a seed gives
+  the same trajectory on every run.
 - **realtime**: physics steps at wall-clock rate with the latest command of each robot.
 
 A command's kick is used once: a robot whose command is reused (late, or realtime between
@@ -37,6 +38,7 @@ from pathlib import Path
 from typing import TextIO
 
 import msgspec
+import zenoh
 
 from cross import keys
 from cross.codec import Decoder, encode, encoding_of
@@ -82,8 +84,12 @@ class Commands:
             self.heads[robot] = head
 
     def missing(self, tick: int) -> list[str]:
-        """Robots whose newest command is older than ``tick``."""
-        return [r for r in self.robots if r not in self.latest or self.latest[r].tick < tick]
+        """Robots whose newest command is older than ``tick``, or whose newest head is, if they
+        send heads (a robot whose vision steers the head sends one per tick)."""
+        return [
+            r for r in self.robots
+            if r not in self.latest or self.latest[r].tick < tick or (r in self.heads and self.heads[r].tick < tick)
+        ]
 
     def take(self) -> dict[str, Command]:
         """The commands to step with: each robot's newest, without its kick if already used."""
@@ -119,19 +125,22 @@ class Bridge:
         self.commands = Commands(robots)
         self._inbox: queue.SimpleQueue = queue.SimpleQueue()
         self._decoder = Decoder(_log)
+        # The lockstep beat must not lose a message when a loaded machine is slow to send (zenoh
+        # drops by default); the truth is for viewers and may be dropped.
+        lossless = {"express": True, "congestion_control": zenoh.CongestionControl.BLOCK}
         self._sensors = {}
         self._routes: dict[str, tuple[str, type[Message]]] = {}
         for robot in robots:
             team, number = robot.split("/")
             self._sensors[robot] = tuple(
-                session.declare_publisher(keys.sim_key(team, number, name), encoding=encoding_of(cls), express=True)
+                session.declare_publisher(keys.sim_key(team, number, name), encoding=encoding_of(cls), **lossless)
                 for name, cls in (("camera", Camera), ("imu", Imu), ("odometry", Odometry))
             )
             self._routes[keys.data_key(team, number, "control", "command")] = (robot, Command)
             self._routes[keys.data_key(team, number, "vision", "head")] = (robot, Head)
-        self._truth = session.declare_publisher(keys.SIM_TRUTH, encoding=encoding_of(Truth))
-        self._referee = session.declare_publisher(keys.SIM_REFEREE, encoding=encoding_of(Referee))
-        self._clock = session.declare_publisher(keys.SIM_CLOCK, encoding=encoding_of(Clock), express=True)
+        self._truth = session.declare_publisher(keys.SIM_TRUTH, encoding=encoding_of(Truth), express=True)
+        self._referee = session.declare_publisher(keys.SIM_REFEREE, encoding=encoding_of(Referee), **lossless)
+        self._clock = session.declare_publisher(keys.SIM_CLOCK, encoding=encoding_of(Clock), **lossless)
         self._subscribers = [session.declare_subscriber(key, self._inbox.put) for key in self._routes]
         self._token = session.liveliness().declare_token(keys.SIM_LIVELINESS)
 
@@ -237,9 +246,10 @@ class TrialRunner:
                                           dt_s=CONTROL_DT_S, attacking_team=options.scenario.attacking_team))
 
     def _emit(self, obs: Observation, number: int, recorder: TruthRecorder | None) -> None:
-        self.bridge.publish(obs, number)
+        # recorded before publishing stamps the wall clock: recordings of a seed are identical files
         if recorder is not None:
             recorder.truth(obs.truth)
+        self.bridge.publish(obs, number)
 
     def _await_roles(self, obs: Observation, number: int) -> None:
         """Re-publish the first tick until every robot answered once, or the start-up timeout."""
@@ -256,6 +266,11 @@ class TrialRunner:
                 self.bridge.publish(obs, number)
                 republish_at = now + _STARTUP_REPUBLISH_S
             self.bridge.receive_until(min(deadline, republish_at))
+        # heads of the first tick may come over other links than the commands: let them arrive
+        # so that the first step sees the same heads in every run
+        grace_until = time.monotonic() + _STARTUP_REPUBLISH_S
+        while not self.shutdown and time.monotonic() < grace_until:
+            self.bridge.receive_until(grace_until)
         _log.info("start-up: every robot answered")
 
     def _await_commands(self, tick: int) -> int:

@@ -20,7 +20,7 @@ from typing import Literal, Optional, Union
 
 import msgspec
 
-from qcbr.eopra import EQ, LABELS
+from qcbr.eopra import EQ, LABELS, label
 from qcbr.errors import QcbrError
 
 FORMAT = "qcbr-casebase/1"
@@ -127,6 +127,17 @@ class MetricScene(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     coordinator: OrientedPoint
     teammates: tuple[Point, ...]
     opponents: tuple[Point, ...]
+
+    def problem(self) -> "Problem":
+        """The qualitative problem of this scene: each object's EOPRA_6 label seen by the
+        coordinator (an object exactly on the coordinator counts as ``f,vc``)."""
+
+        def seen(p: Point) -> str:
+            name = label(self.coordinator, p)
+            return "f,vc" if name == EQ else name
+
+        return Problem(teammates=tuple(seen(t) for t in self.teammates), ball=seen(self.ball),
+                       opponents=tuple(seen(o) for o in self.opponents))
 
 
 class MetricPart(MetricScene, frozen=True, forbid_unknown_fields=True):

@@ -68,8 +68,8 @@ def rest_units(opponents: int, fuse3: bool) -> tuple[tuple[int, ...], ...]:
 
 
 def pack(casebase: CaseBase, fuse3_min_rows: int = FUSE3_MIN_ROWS) -> dict[tuple[int, int], ShapeBlock]:
-    """Pack a case base by shape; done once, not per query. ``fuse3_min_rows`` is the block size
-    from which units fuse three slots (tests lower it to check both layouts on small bases)."""
+    """Pack a case base by shape; done once, not per query. ``fuse3_min_rows`` chooses the layout
+    (see the module docstring); tests lower it to check both layouts on small case bases."""
     by_shape: dict[tuple[int, int], list[int]] = {}
     for i, case in enumerate(casebase.cases):
         by_shape.setdefault(case.problem.shape, []).append(i)

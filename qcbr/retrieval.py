@@ -26,6 +26,7 @@ groups whose CostQ alone exceeds the threshold are never read, and the scan stop
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 from itertools import combinations, permutations
 from typing import Optional
 
@@ -36,7 +37,7 @@ from qcbr.cases import Case, CaseBase, Kick, Problem, SearchBall, Solution, Turn
 from qcbr.cnd import CND_MAX_DIST, distance_matrix
 from qcbr.eopra import LABEL_INDEX
 from qcbr.errors import QcbrError
-from qcbr.packing import ShapeBlock, pack
+from qcbr.packing import N_LABELS, ShapeBlock, pack
 from qcbr.similarity import Assignment, check_matching, object_count, score, simq
 
 #: SimQ must exceed this for a case to be a candidate. The paper gives no value; 0.75 means that,
@@ -45,6 +46,10 @@ DEFAULT_THRESHOLD = 0.75
 #: How many ranked candidates a Retrieval reports.
 DEFAULT_TOP = 5
 REACTIVE_ID = "reactive"
+#: A query scores teammate groups in batches of at least this many rows (fewer numpy calls),
+#: and blocks of at most ONE_PASS_MAX_ROWS rows in one pass. Both chosen by measurement.
+BATCH_MIN_ROWS = 256
+ONE_PASS_MAX_ROWS = 4096
 
 
 class Ranked(msgspec.Struct, frozen=True):
@@ -137,92 +142,107 @@ class Retriever:
         self.blocks = pack(casebase)
 
     @property
+    def blocks(self) -> dict[tuple[int, int], ShapeBlock]:
+        """The packed case base, one block per shape."""
+        return self._blocks
+
+    @blocks.setter
+    def blocks(self, blocks: dict[tuple[int, int], ShapeBlock]) -> None:
+        self._blocks = blocks
+        self._plans = {shape: _Plan(b, self.threshold, self.matching) for shape, b in blocks.items()}
+
+    @property
     def nbytes(self) -> int:
         """Bytes of the packed arrays that queries read."""
-        return sum(b.nbytes for b in self.blocks.values())
+        return sum(b.nbytes for b in self._blocks.values())
 
     def retrieve(self, problem: Problem) -> Retrieval:
         """Retrieve the case for ``problem`` by Algorithm 1 (see the module docstring)."""
-        block = self.blocks.get(problem.shape)
+        block = self._blocks.get(problem.shape)
         if block is None:
             return fallback(problem)
-        n = object_count(problem)
-        limit = distance_limit(self.threshold, n)
-        mates = [LABEL_INDEX[t] for t in problem.teammates]
-        rest = [LABEL_INDEX[problem.ball], *(LABEL_INDEX[o] for o in problem.opponents)]
-        group_cost = self._group_costs(block, mates)
-        splits = self._split_tables(block, rest)
-        need = max(self.top, 1)
-        ranked: list[tuple[int, int, int]] = []  # (dist, case index, cost), best first
-        for cost in np.unique(group_cost[group_cost <= limit]).tolist():
-            rows = _rows(block.group_start, np.flatnonzero(group_cost == cost))
-            dist = _rest_distance(block, splits, rows) + np.uint8(cost)
-            ok = np.flatnonzero(dist <= limit)
-            if len(ok) == 0:
-                continue
-            keys = (dist[ok].astype(np.int64) << 32) | block.order[rows][ok]
-            want = need - len(ranked)
-            if len(keys) > want:
-                keys = np.partition(keys, want - 1)[:want]
-            keys.sort()
-            ranked.extend((int(k >> 32), int(k & 0xFFFFFFFF), cost) for k in keys.tolist())
-            if len(ranked) >= need:
-                break
+        plan = self._plans[problem.shape]
+        li = LABEL_INDEX
+        group_cost = plan.group_costs([li[t] for t in problem.teammates])
+        tables = plan.tables(li[problem.ball], [li[o] for o in problem.opponents])
+        ranked = _rank(block, group_cost, tables, plan.limit, max(self.top, 1))
         if not ranked:
             return fallback(problem)
         cases = self.casebase.cases
         chosen = cases[ranked[0][1]]
         s = score(problem, chosen.problem, self.matching)
+        n = object_count(problem)
         ranking = tuple(Ranked(id=cases[i].id, sim=simq(d, n), dist=d, cost=c)
                         for d, i, c in ranked[: self.top])
         return Retrieval(case=chosen, fallback=False, sim=s.sim, dist=s.dist, cost=s.cost,
                          assignment=s.assignment, ranking=ranking)
 
-    def _group_costs(self, block: ShapeBlock, mates: list[int]) -> np.ndarray:
-        """CostQ of every teammate group (``uint8``), under this retriever's matching."""
-        d = distance_matrix()
+
+class _Plan:
+    """What a block's queries share: the distance limit and the recipes of the per-query tables."""
+
+    def __init__(self, block: ShapeBlock, threshold: float, matching: str) -> None:
+        self.block = block
+        self.limit = distance_limit(threshold, block.teammates + 1 + block.opponents)
         v = block.teammates
-        if v == 0:
-            return np.zeros(len(block.group_labels), dtype=np.uint8)
-        perms = [tuple(range(v))] if self.matching == "fixed" else permutations(range(v))
+        self.mate_perms = ([tuple(range(v))] if matching == "fixed" or v == 0
+                           else list(permutations(range(v))))
+        self.fold = matching == "best"
+        # A share gives each unit the problem opponents it holds. Under ``best`` matching a unit's
+        # table already takes the minimum over the orders of its opponents (see _pair_tables), so
+        # only the sharing between units is enumerated; under ``fixed`` there is one share.
+        opp_slots = [[s for s in unit if s > 0] for unit in block.units]
+        if matching == "fixed":
+            self.shares = [[tuple(s - 1 for s in slots) for slots in opp_slots]]
+        else:
+            self.shares = _shares(list(range(block.opponents)), [len(s) for s in opp_slots])
+        self.has_ball = [0 in unit for unit in block.units]
+
+    def group_costs(self, mates: list[int]) -> np.ndarray:
+        """CostQ of every teammate group (``uint8``)."""
+        labels = self.block.group_labels
+        if self.block.teammates == 0:
+            return np.zeros(len(labels), dtype=np.uint8)
+        d = distance_matrix()
         best = None
-        for perm in perms:
-            total = d[mates[perm[0]]][block.group_labels[:, 0]]
-            for s in range(1, v):
-                total = total + d[mates[perm[s]]][block.group_labels[:, s]]
+        for perm in self.mate_perms:
+            total = d[mates[perm[0]]][labels[:, 0]]
+            for s in range(1, len(perm)):
+                total = total + d[mates[perm[s]]][labels[:, s]]
             best = total if best is None else np.minimum(best, total)
         return best
 
-    def _split_tables(self, block: ShapeBlock, rest: list[int]) -> list[list[np.ndarray]]:
-        """For each way of sharing the problem's opponents among the units, one table per unit.
-
-        A table maps a unit code to the summed CND distance of its slots. Under ``best`` matching
-        a table already takes the minimum over the orders of the opponents given to its unit, so
-        only the sharing between units is enumerated; under ``fixed`` there is one way.
-        """
+    def tables(self, ball: int, opponents: list[int]) -> list[list[np.ndarray]]:
+        """Per share, one table per unit: unit code -> summed CND distance of its slots."""
         d = distance_matrix()
-        opp_slots = [[s for s in unit if s > 0] for unit in block.units]
-        if self.matching == "fixed":
-            shares = [[tuple(s - 1 for s in slots) for slots in opp_slots]]
-        else:
-            shares = _shares(list(range(block.opponents)), [len(s) for s in opp_slots])
+        pairs = _pair_tables()[0 if self.fold else 1]
         out = []
-        for share in shares:
+        for share in self.shares:
             tables = []
-            for unit, given in zip(block.units, share):
-                orders = [given] if self.matching == "fixed" else list(permutations(given))
-                table = None
-                for order in orders:
-                    objects = iter(order)
-                    rows = [d[rest[0]] if s == 0 else d[rest[1 + next(objects)]] for s in unit]
-                    t = rows[0]
-                    for row in rows[1:]:
-                        t = np.add.outer(t, row)
-                    t = t.ravel()
-                    table = t if table is None else np.minimum(table, t)
-                tables.append(table)
+            for has_ball, given in zip(self.has_ball, share):
+                parts = [d[ball]] if has_ball else []
+                if len(given) == 1:
+                    parts.append(d[opponents[given[0]]])
+                elif len(given) == 2:
+                    parts.append(pairs[opponents[given[0]] * N_LABELS + opponents[given[1]]])
+                tables.append(parts[0] if len(parts) == 1
+                              else np.add.outer(parts[0], parts[1]).ravel())
             out.append(tables)
         return out
+
+
+@lru_cache(maxsize=1)
+def _pair_tables() -> tuple[np.ndarray, np.ndarray]:
+    """For every pair of problem labels (row ``p1 * 49 + p2``), the table over case pair codes
+    ``c1 * 49 + c2`` of the better of both pairings, and of the pairing by index (``uint8``)."""
+    d = distance_matrix()
+    n = N_LABELS
+    by_index = (d[:, None, :, None] + d[None, :, None, :]).reshape(n * n, n * n)
+    crossed = (d[:, None, None, :] + d[None, :, :, None]).reshape(n * n, n * n)
+    best = np.minimum(by_index, crossed)
+    best.setflags(write=False)
+    by_index.setflags(write=False)
+    return best, by_index
 
 
 def _shares(objects: list[int], capacities: list[int]) -> list[list[tuple[int, ...]]]:
@@ -236,15 +256,74 @@ def _shares(objects: list[int], capacities: list[int]) -> list[list[tuple[int, .
     return out
 
 
-def _rows(group_start: np.ndarray, groups: np.ndarray) -> np.ndarray | slice:
-    """The packed rows of the given groups, as a slice when they are one group."""
-    if len(groups) == 1:
-        g = int(groups[0])
-        return slice(int(group_start[g]), int(group_start[g + 1]))
-    starts = group_start[groups]
-    lengths = group_start[groups + 1] - starts
-    offsets = np.repeat(starts - (np.cumsum(lengths) - lengths), lengths)
-    return offsets + np.arange(int(lengths.sum()))
+def _rank(block: ShapeBlock, group_cost: np.ndarray, tables, limit: int,
+          need: int) -> list[tuple[int, int, int]]:
+    """The best ``need`` (dist, case index, cost), visiting teammate groups by increasing CostQ.
+
+    DistQ >= CostQ, so groups costlier than the limit are never read, and the visit stops once the
+    cheaper groups have given ``need`` candidates. Groups are scored in batches of whole CostQ
+    levels holding at least :data:`BATCH_MIN_ROWS` rows, to keep the numpy calls few.
+    """
+    if block.size <= ONE_PASS_MAX_ROWS:
+        return _rank_all(block, group_cost, tables, limit, need)
+    by_cost = np.argsort(group_cost, kind="stable")
+    by_cost = by_cost[: int(np.searchsorted(group_cost[by_cost], limit, side="right"))]
+    if len(by_cost) == 0:
+        return []
+    costs = group_cost[by_cost]
+    starts = block.group_start[by_cost]
+    sizes = block.group_start[by_cost + 1] - starts
+    rows_upto = np.cumsum(sizes)
+    level_ends = np.append(np.flatnonzero(costs[1:] != costs[:-1]) + 1, len(costs))
+    level_rows = rows_upto[level_ends - 1]
+    ranked: list[tuple[int, int, int]] = []
+    begin, rows_before = 0, 0
+    while begin < len(costs) and len(ranked) < need:
+        k = min(int(np.searchsorted(level_rows, rows_before + BATCH_MIN_ROWS)), len(level_ends) - 1)
+        end = int(level_ends[k])
+        lengths = sizes[begin:end]
+        total = int(level_rows[k]) - rows_before
+        if end - begin == 1:  # one group: its rows are contiguous
+            first = int(starts[begin])
+            rows = slice(first, first + total)
+            cost = costs[begin]
+        else:
+            rows = np.repeat(starts[begin:end] - (rows_upto[begin:end] - lengths - rows_before),
+                             lengths)
+            rows += np.arange(total)
+            cost = np.repeat(costs[begin:end], lengths)
+        begin, rows_before = end, rows_before + total
+        dist = _rest_distance(block, tables, rows)
+        dist += cost
+        ok = np.flatnonzero(dist <= limit)
+        if len(ok) == 0:
+            continue
+        high = (int(cost) << 40) if np.ndim(cost) == 0 else cost[ok].astype(np.int64) << 40
+        keys = high | dist[ok].astype(np.int64) << 32 | block.order[rows][ok]
+        ranked.extend((int(k >> 32) & 0xFF, int(k & 0xFFFFFFFF), int(k >> 40))
+                      for k in _smallest(keys, need - len(ranked)))
+    return ranked
+
+
+def _rank_all(block: ShapeBlock, group_cost: np.ndarray, tables, limit: int,
+              need: int) -> list[tuple[int, int, int]]:
+    """Like :func:`_rank`, scoring every row of a small block in one pass (fewest numpy calls)."""
+    cost = np.repeat(group_cost, block.group_start[1:] - block.group_start[:-1])
+    dist = _rest_distance(block, tables, slice(None))
+    dist += cost
+    ok = np.flatnonzero(dist <= limit)
+    if len(ok) == 0:
+        return []
+    keys = cost[ok].astype(np.int64) << 40 | dist[ok].astype(np.int64) << 32 | block.order[ok]
+    return [(int(k >> 32) & 0xFF, int(k & 0xFFFFFFFF), int(k >> 40)) for k in _smallest(keys, need)]
+
+
+def _smallest(keys: np.ndarray, k: int) -> list[int]:
+    """The ``k`` smallest keys, in increasing order."""
+    if len(keys) > k:
+        keys = np.partition(keys, k - 1)[:k]
+    keys.sort()
+    return keys.tolist()
 
 
 def _rest_distance(block: ShapeBlock, splits: list[list[np.ndarray]], rows) -> np.ndarray:

@@ -12,6 +12,7 @@ one object and always plays the ball.
 
 from __future__ import annotations
 
+from functools import lru_cache
 from itertools import permutations
 from typing import Sequence
 
@@ -68,18 +69,24 @@ def match_kind(
 
     Both sequences must have the same length.
     """
-    d = distance_matrix()
+    d = _distance_lists()
     p = [LABEL_INDEX[x] for x in problem_labels]
     c = [LABEL_INDEX[x] for x in case_labels]
     identity = tuple(range(len(c)))
     candidates = (identity,) if matching == "fixed" else permutations(identity)
     best: tuple[int, tuple[int, ...]] | None = None
     for perm in candidates:
-        total = sum(int(d[p[perm[s]], c[s]]) for s in range(len(c)))
+        total = sum(d[p[perm[s]]][c[s]] for s in range(len(c)))
         if best is None or total < best[0]:
             best = (total, tuple(perm))
     assert best is not None
     return best
+
+
+@lru_cache(maxsize=1)
+def _distance_lists() -> list[list[int]]:
+    """The CND matrix as nested lists: indexing them is faster than numpy for single entries."""
+    return distance_matrix().tolist()
 
 
 def score(problem: Problem, case_problem: Problem, matching: str = "best") -> Score:
@@ -89,6 +96,6 @@ def score(problem: Problem, case_problem: Problem, matching: str = "best") -> Sc
                         f"shape {case_problem.shape} (teammates, opponents)")
     cost, mates = match_kind(problem.teammates, case_problem.teammates, matching)
     opp, opps = match_kind(problem.opponents, case_problem.opponents, matching)
-    dist = cost + int(distance_matrix()[LABEL_INDEX[problem.ball], LABEL_INDEX[case_problem.ball]]) + opp
+    dist = cost + _distance_lists()[LABEL_INDEX[problem.ball]][LABEL_INDEX[case_problem.ball]] + opp
     return Score(dist=dist, cost=cost, sim=simq(dist, object_count(problem)),
                  assignment=Assignment(teammates=mates, opponents=opps))

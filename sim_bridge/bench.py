@@ -29,6 +29,7 @@ from cross.config import SessionConfig
 from cross.messages import Clock
 from cross.session import open_session
 from sim_bridge.constants import CONTROL_DT_S
+from sim_bridge.results_stream import take_stdout_for_results
 from sim_bridge.scenario import load_scenario
 from sim_bridge.standin import chase
 from sim_bridge.trial import Trial
@@ -112,13 +113,16 @@ def lockstep_realtime_factor(trials: int = LOCKSTEP_TRIALS, seed: int = 0) -> fl
 
 
 def run(as_json: bool) -> int:
+    """The ``bench`` command (it takes file descriptor 1 over); prints the figures."""
+    results = take_stdout_for_results()
     figures = {
         "physics_realtime_factor": round(physics_realtime_factor(), 1),
         "lockstep_realtime_factor": round(lockstep_realtime_factor(), 1),
     }
     if as_json:
-        print(json.dumps(figures))
+        results.write(json.dumps(figures) + "\n")
     else:
         for name, value in figures.items():
-            print(f"{name}: {value}x real time")
+            results.write(f"{name}: {value}x real time\n")
+    results.close()
     return 0

@@ -47,6 +47,7 @@ from cross.messages import Camera, Clock, Command, Head, Imu, Message, Odometry,
 from cross.session import open_session
 from cross.shutdown import Shutdown
 from sim_bridge.constants import CONTROL_DT_S
+from sim_bridge.results_stream import take_stdout_for_results
 from sim_bridge.recording import Header, TruthRecorder, recording_path
 from sim_bridge.scenario import Scenario, ScenarioError, load_scenario
 from sim_bridge.trial import Observation, Trial
@@ -358,8 +359,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """The bridge process (it takes file descriptor 1 over); returns the exit code."""
     logging.basicConfig(level=logging.INFO, stream=sys.stderr, format="%(asctime)s %(name)s %(levelname)s %(message)s")
     args = build_parser().parse_args(argv)
+    results = take_stdout_for_results()
     try:
         options = parse_options(args)
         cfg = session_config(args, metadata={"role": "bridge"})
@@ -367,10 +370,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         shutdown = Shutdown().install()
         with open_session(cfg) as session:
             bridge = Bridge(session, robots, options.mode)
-            TrialRunner(options, bridge, shutdown, sys.stdout).run()
+            TrialRunner(options, bridge, shutdown, results).run()
     except (ScenarioError, UsageError, ConfigError, keys.KeyChunkError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
+    finally:
+        results.close()
     return 0
 
 

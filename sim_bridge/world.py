@@ -8,28 +8,14 @@ posts and nets, and is slowed by rolling friction.
 
 from __future__ import annotations
 
-import contextlib
 import functools
-import os
-import sys
-from collections.abc import Iterator
 from typing import NamedTuple
 
-
-@contextlib.contextmanager
-def _stdout_to_stderr() -> Iterator[None]:
-    """PyBullet's C code prints banners on stdout, which carries the bridge's JSON results."""
-    sys.stdout.flush()
-    saved = os.dup(1)
-    os.dup2(2, 1)
-    try:
-        yield
-    finally:
-        os.dup2(saved, 1)
-        os.close(saved)
+from sim_bridge.results_stream import stdout_to_stderr
 
 
-with _stdout_to_stderr():
+# PyBullet prints banners on stdout, which carries the bridge's and the bench's results
+with stdout_to_stderr():
     import pybullet
 
 from sim_bridge import humanoid
@@ -96,7 +82,7 @@ class World:
     """A field with two goals and a ball; robots are added with :meth:`add_robot`."""
 
     def __init__(self) -> None:
-        with _stdout_to_stderr():
+        with stdout_to_stderr():
             self.client = client = Client(pybullet.connect(pybullet.DIRECT))
         client.setGravity(0, 0, -GRAVITY_MPS2)
         client.setTimeStep(1.0 / PHYSICS_HZ)

@@ -142,12 +142,12 @@ def test_a_missing_robot_costs_one_deadline_per_tick_and_is_reported(hub, bridge
         clock = next_clock(2.0)
     out, err = process.communicate(timeout=WAIT_S)
     assert process.returncode == 0, err
-    assert json.loads(out)["deadline_misses"] == 0
+    assert json.loads(out)["deadline_misses"] == 0, out
     # now nobody answers: every tick waits for the deadline
     process = bridge_process("--trials", "1", "--tick-deadline-s", "0.05", "--startup-timeout-s", "0.5", time_limit_s=0.5)
     out, err = process.communicate(timeout=WAIT_S)
     assert process.returncode == 0, err
-    assert json.loads(out)["deadline_misses"] == 10
+    assert json.loads(out)["deadline_misses"] == 10, out
     assert "without the command of blue/1, red/1" in err
     subscriber.undeclare()
 

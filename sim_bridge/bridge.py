@@ -35,7 +35,7 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TextIO
+from typing import Literal, TextIO
 
 import msgspec
 import zenoh
@@ -109,7 +109,7 @@ class Options:
     seed: int
     first_trial: int
     trials: int
-    mode: str
+    mode: Literal["lockstep", "realtime"]
     absent: frozenset[str]
     vision_noise: float
     tick_deadline_s: float
@@ -121,7 +121,7 @@ class Options:
 class Bridge:
     """The zenoh side: publishers of the sensors, subscribers of commands and heads."""
 
-    def __init__(self, session, robots: list[str], mode: str) -> None:
+    def __init__(self, session: zenoh.Session, robots: list[str], mode: Literal["lockstep", "realtime"]) -> None:
         self.mode = mode
         self.commands = Commands(robots)
         self._inbox: queue.SimpleQueue = queue.SimpleQueue()

@@ -191,3 +191,23 @@ def test_bad_flags_get_one_line_and_exit_2(flags, expected):
     errors = [line for line in process.stderr.splitlines() if line.startswith("error:")]
     assert len(errors) == 1 and expected in errors[0]
     assert "Traceback" not in process.stderr
+
+
+def test_a_commands_kick_is_used_once_and_older_messages_do_not_replace_newer():
+    from cross.messages import Head
+    from sim_bridge.bridge import Commands
+
+    commands = Commands(["blue/1", "red/1"])
+    assert commands.missing(0) == ["blue/1", "red/1"]
+    commands.put_command("blue/1", Command(tick=5, vx_mps=0.1, kick_speed_mps=2.0))
+    commands.put_command("red/1", Command(tick=5))
+    assert commands.missing(5) == [] and commands.missing(6) == ["blue/1", "red/1"]
+    assert commands.take()["blue/1"].kick_speed_mps == 2.0
+    reused = commands.take()["blue/1"]
+    assert (reused.kick_speed_mps, reused.vx_mps) == (0.0, 0.1)
+    commands.put_command("blue/1", Command(tick=4, vx_mps=-0.1))  # late and stale: ignored
+    assert commands.take()["blue/1"].vx_mps == 0.1
+    commands.put_head("blue/1", Head(tick=5, pan_rad=0.5))  # blue/1 steers its head: wait for it too
+    commands.put_command("blue/1", Command(tick=6))
+    commands.put_command("red/1", Command(tick=6))
+    assert commands.missing(6) == ["blue/1"]

@@ -1,7 +1,8 @@
 """``cross``: launch, inspect and measure the runtime.
 
 Subcommands: ``launch FILE [--set key=value ...] [--single-process]``, ``status [--json]``,
-``echo KEYEXPR [--json] [--count N]``, ``schema``, ``bench transport [--json]``. Other packages
+``echo KEYEXPR [--json] [--count N]``, ``schema``, ``bench transport [--json]``,
+``credentials make --team T [--team T ...] --out DIR``. Other packages
 add subcommands through the entry-point group ``cross.commands``: each entry point is a function
 ``register(subparsers)`` that adds a parser and sets its ``run(args) -> int`` default, e.g.::
 
@@ -74,6 +75,14 @@ def _bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def _credentials(args: argparse.Namespace) -> int:
+    from cross import security
+
+    for path in security.make_credentials(args.out, args.team):
+        print(path)
+    return 0
+
+
 def parser() -> argparse.ArgumentParser:
     top = argparse.ArgumentParser(prog="cross", description="The Cross runtime over Zenoh.")
     sub = top.add_subparsers(dest="command", required=True)
@@ -107,6 +116,13 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="one line of JSON")
     p.add_argument("--round-trips", type=int, default=2000)
     p.set_defaults(run=_bench)
+
+    p = sub.add_parser("credentials", help="make the credential files of a secure team network")
+    p.add_argument("action", choices=["make"])
+    p.add_argument("--team", action="append", required=True, help="a team's user, repeatable")
+    p.add_argument("--out", required=True, metavar="DIR",
+                   help="folder to write (keep it outside the repository): users.txt and <user>.cred, 0600")
+    p.set_defaults(run=_credentials)
 
     for ep in entry_points(group="cross.commands"):
         ep.load()(sub)

@@ -7,6 +7,13 @@ expand into one process per (robot, role) from a module template. Unknown keys, 
 and bad values are refused with one line naming the file and the field (:class:`ComposeError`).
 
 ``--set key=value`` overrides any field by dotted path before validation; see :func:`apply_set`.
+
+A **secure** launch (``zenoh.credentials`` names a credentials folder, :mod:`cross.security`):
+a hub manager admits only the users of the folder's ``users.txt`` and applies the team access
+control; every child is a *client* (no direct peer links, which would bypass the hub's rules)
+and presents its own credential: a role its team's, a ``[[process]]`` its ``user``'s. A manager in
+``client`` mode joins another hub (``connect``, e.g. the team hub on the simulator host) as
+``zenoh.user`` and its children join that hub too: the per-robot deployment.
 """
 
 from __future__ import annotations
@@ -19,7 +26,7 @@ from typing import Annotated, Any, Literal
 
 import msgspec
 
-from cross import keys
+from cross import keys, security
 from cross.config import HUB, LOOPBACK_ANY_PORT, SessionConfig
 
 PositiveSeconds = Annotated[float, msgspec.Meta(gt=0)]
@@ -31,14 +38,17 @@ class ComposeError(ValueError):
 
 
 class Zenoh(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
-    """The hub: the manager's session. Children are peers that connect to ``listen``."""
+    """The manager's session: a hub (router/peer) its children connect to on ``listen``, or a
+    client of another hub (``connect``), which its children then join as well."""
 
-    mode: Literal["peer", "router"] = "router"
+    mode: Literal["peer", "router", "client"] = "router"
     listen: list[str] = msgspec.field(default_factory=lambda: [HUB])
     connect: list[str] = []  # other hubs, e.g. the other robots' managers
     multicast_scouting: bool = False
     lease_s: Annotated[float, msgspec.Meta(gt=0.1, le=60)] = 1.5
     node_listen: list[str] = msgspec.field(default_factory=lambda: [LOOPBACK_ANY_PORT])
+    credentials: str = ""  # a credentials folder (cross credentials make): a secure launch
+    user: str = ""  # whom the manager authenticates as to another hub (default: its only team)
 
 
 class Restart(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
@@ -76,6 +86,7 @@ class Process(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     forward_stdout: bool = False  # its stdout lines also go to the manager's stdout
     heartbeat: bool = True  # it runs a node shell: watch its heartbeat for hangs
     restart: Literal["on-failure", "always", "never"] | None = None  # default: run.restart.policy
+    user: str = ""  # in a secure launch, the credential it presents (e.g. "sim", "observer")
 
 
 class Robots(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
@@ -156,6 +167,16 @@ def _check(compose: Compose, path: Path) -> None:
         for role in entry.role_params:
             if role not in entry.roles:
                 raise ComposeError(f"{path}: {role!r} is not one of this entry's roles - at `$.robots[{i}].role_params`")
+    if compose.zenoh.credentials:
+        for i, proc in enumerate(compose.process):
+            if not proc.user:
+                raise ComposeError(f"{path}: a secure launch needs the user of process {proc.name!r} - at `$.process[{i}].user`")
+        if compose.run.single_process and len({entry.team for entry in compose.robots}) > 1:
+            raise ComposeError(f"{path}: a secure single process can hold one team's credential only - at `$.run.single_process`")
+        if (compose.zenoh.connect or compose.zenoh.mode == "client") and not _manager_user(compose):
+            raise ComposeError(f"{path}: whom this manager connects as: set the user - at `$.zenoh.user`")
+    if compose.zenoh.mode == "client" and not compose.zenoh.connect:
+        raise ComposeError(f"{path}: a client manager needs the hub to connect to - at `$.zenoh.connect`")
     seen: set[tuple[str, int, str]] = set()
     for entry in compose.robots:
         for robot in entry.robots:
@@ -235,12 +256,27 @@ def _targets(node: Any, path: list[str], item: str) -> list[tuple[dict[str, Any]
 # --- expansion --------------------------------------------------------------------------------
 
 
+def _manager_user(compose: Compose) -> str:
+    teams = {entry.team for entry in compose.robots}
+    return compose.zenoh.user or (teams.pop() if len(teams) == 1 else "")
+
+
 def hub_session(compose: Compose) -> SessionConfig:
-    """The manager's session settings."""
+    """The manager's session settings (in a secure launch, a hub authenticates and applies the
+    access control; a manager that connects out presents its user's credential)."""
     z = compose.zenoh
+    secure: dict[str, Any] = {}
+    if z.credentials:
+        if z.mode != "client":
+            users = security.users_path(z.credentials)
+            secure["users"] = str(users)
+            secure["access_control"] = security.access_control(security.teams_in(users))
+        if z.connect or z.mode == "client":
+            secure["credentials"] = str(security.credential_path(z.credentials, _manager_user(compose)))
     return SessionConfig(
-        mode=z.mode, listen=list(z.listen), connect=list(z.connect), multicast_scouting=z.multicast_scouting,
-        lease_s=z.lease_s, metadata={"role": "manager", "manager": compose.run.name},
+        mode=z.mode, listen=[] if z.mode == "client" else list(z.listen), connect=list(z.connect),
+        multicast_scouting=z.multicast_scouting, lease_s=z.lease_s,
+        metadata={"role": "manager", "manager": compose.run.name}, **secure,
     )
 
 
@@ -252,12 +288,22 @@ def _reachable(endpoint: str) -> str:
 
 
 def node_session(compose: Compose) -> SessionConfig:
-    """The session settings the manager gives its children (peers of the hub)."""
+    """The session settings the manager gives its children: peers of its hub, or clients of the
+    hub in a secure launch (each child's credential is added per process: :func:`processes`)."""
     z = compose.zenoh
+    hub = list(z.connect) if z.mode == "client" else [_reachable(e) for e in z.listen]
+    if z.credentials:
+        return SessionConfig(mode="client", listen=[], connect=hub, multicast_scouting=False, lease_s=z.lease_s)
     return SessionConfig(
-        mode="peer", listen=list(z.node_listen), connect=[_reachable(e) for e in z.listen],
-        multicast_scouting=z.multicast_scouting, lease_s=z.lease_s,
+        mode="peer", listen=list(z.node_listen), connect=hub, multicast_scouting=z.multicast_scouting,
+        lease_s=z.lease_s,
     )
+
+
+def _credential_env(compose: Compose, user: str) -> dict[str, str]:
+    if not compose.zenoh.credentials:
+        return {}
+    return {"CROSS_ZENOH_CREDENTIALS": str(security.credential_path(compose.zenoh.credentials, user))}
 
 
 def _role_params(compose: Compose, entry: Robots, role: str) -> dict[str, Any]:
@@ -289,13 +335,15 @@ def processes(compose: Compose) -> list[ProcessSpec]:
         else:
             argv = [part.replace("{python}", python) for part in proc.command] + list(proc.args)
         specs.append(ProcessSpec(
-            name=proc.name, argv=argv, env=dict(proc.env), exit_with=proc.exit_with,
+            name=proc.name, argv=argv, env={**_credential_env(compose, proc.user), **proc.env},
+            exit_with=proc.exit_with,
             forward_stdout=proc.forward_stdout, heartbeat=proc.heartbeat, restart=proc.restart or policy,
         ))
     units = role_units(compose)
     if compose.run.single_process and units:
         specs.append(ProcessSpec(
-            name="roles", argv=[python, "-m", "cross.multirole", "--units-json", json.dumps(units)], restart=policy,
+            name="roles", argv=[python, "-m", "cross.multirole", "--units-json", json.dumps(units)],
+            env=_credential_env(compose, units[0]["team"]), restart=policy,
         ))
         return specs
     for unit in units:
@@ -303,6 +351,6 @@ def processes(compose: Compose) -> list[ProcessSpec]:
             name=f"{unit['team']}-{unit['robot']}-{unit['role']}",
             argv=[python, "-m", unit["module"], "--team", unit["team"], "--robot", str(unit["robot"]),
                   "--params-json", json.dumps(unit["params"])],
-            restart=policy,
+            env=_credential_env(compose, unit["team"]), restart=policy,
         ))
     return specs

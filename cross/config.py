@@ -2,13 +2,18 @@
 
 Precedence, lowest first: the defaults below (or the compose file's section), then the
 environment (``CROSS_ZENOH_MODE``, ``CROSS_ZENOH_CONNECT``, ``CROSS_ZENOH_LISTEN``,
-``CROSS_ZENOH_MULTICAST``, ``CROSS_ZENOH_LEASE_S``; endpoint lists are comma-separated), then
+``CROSS_ZENOH_MULTICAST``, ``CROSS_ZENOH_LEASE_S``, ``CROSS_ZENOH_CREDENTIALS``; endpoint lists are
+comma-separated), then
 command-line flags (:func:`add_session_flags`). The manager hands its children their settings
 through the environment, so every process of a launch joins the launch's hub.
 
 Local default: a peer on loopback that connects to the hub at ``tcp/127.0.0.1:7447`` and listens
 on a free loopback port (so other peers, told of it by gossip, can link to it directly), with
 multicast scouting off.
+
+Secure sessions (:mod:`cross.security`): ``credentials`` is the path of this session's credential
+file (``user:password``), which it presents to the hub; a hub also has ``users`` (the dictionary
+of every user it admits) and ``access_control`` (its rules).
 """
 
 from __future__ import annotations
@@ -16,7 +21,7 @@ from __future__ import annotations
 import argparse
 import os
 from collections.abc import Mapping
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 import msgspec
 
@@ -40,6 +45,9 @@ class SessionConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     multicast_scouting: bool = False
     lease_s: Annotated[float, msgspec.Meta(gt=0.1, le=60)] = 1.5
     metadata: dict[str, str] = {}
+    credentials: str = ""  # path of this session's credential file; "" = no authentication
+    users: str = ""  # a hub's users file: it admits only these users
+    access_control: dict[str, Any] = {}  # a hub's zenoh access_control section
 
 
 def _endpoints(text: str) -> list[str]:
@@ -67,22 +75,27 @@ def from_env(base: SessionConfig, environ: Mapping[str, str] | None = None) -> S
             changes["lease_s"] = float(lease)
         except ValueError:
             raise ConfigError(f"CROSS_ZENOH_LEASE_S: {lease!r} is not a number of seconds") from None
+    if (credentials := env.get("CROSS_ZENOH_CREDENTIALS")) is not None:
+        changes["credentials"] = credentials
     return validated(msgspec.structs.replace(base, **changes), "environment")
 
 
 def to_env(cfg: SessionConfig) -> dict[str, str]:
-    """The environment variables that make :func:`from_env` give ``cfg`` back (metadata aside)."""
+    """The environment variables that make :func:`from_env` give ``cfg`` back (metadata and a
+    hub's ``users`` and ``access_control`` aside: those stay with the hub)."""
     return {
         "CROSS_ZENOH_MODE": cfg.mode,
         "CROSS_ZENOH_CONNECT": ",".join(cfg.connect),
         "CROSS_ZENOH_LISTEN": ",".join(cfg.listen),
         "CROSS_ZENOH_MULTICAST": "1" if cfg.multicast_scouting else "0",
         "CROSS_ZENOH_LEASE_S": repr(cfg.lease_s),
+        "CROSS_ZENOH_CREDENTIALS": cfg.credentials,
     }
 
 
 def add_session_flags(parser: argparse.ArgumentParser) -> None:
-    """Add ``--zenoh-mode``, ``--zenoh-connect`` and ``--zenoh-listen`` (both repeatable)."""
+    """Add ``--zenoh-mode``, ``--zenoh-connect``, ``--zenoh-listen`` (both repeatable) and
+    ``--zenoh-credentials``."""
     group = parser.add_argument_group("zenoh session")
     group.add_argument("--zenoh-mode", choices=_MODES, help="session mode (default: peer)")
     group.add_argument(
@@ -92,6 +105,10 @@ def add_session_flags(parser: argparse.ArgumentParser) -> None:
     group.add_argument(
         "--zenoh-listen", action="append", metavar="ENDPOINT",
         help=f"endpoint to listen on, repeatable (default: {LOOPBACK_ANY_PORT})",
+    )
+    group.add_argument(
+        "--zenoh-credentials", metavar="FILE",
+        help="credential file (user:password, mode 0600) this session presents to a secure hub",
     )
 
 
@@ -110,6 +127,8 @@ def session_config(
         changes["connect"] = list(args.zenoh_connect)
     if getattr(args, "zenoh_listen", None):
         changes["listen"] = list(args.zenoh_listen)
+    if getattr(args, "zenoh_credentials", None):
+        changes["credentials"] = args.zenoh_credentials
     if metadata:
         changes["metadata"] = {**cfg.metadata, **metadata}
     return validated(msgspec.structs.replace(cfg, **changes), "command line")

@@ -17,6 +17,7 @@ from collections.abc import Iterator
 
 import zenoh
 
+from cross import security
 from cross.config import ConfigError, SessionConfig
 
 _KEEP_ALIVES_PER_LEASE = 4
@@ -24,7 +25,10 @@ _log_initialised = False
 
 
 def zenoh_config(cfg: SessionConfig) -> zenoh.Config:
-    """The zenoh configuration that ``cfg`` describes."""
+    """The zenoh configuration that ``cfg`` describes.
+
+    Raises :class:`ConfigError` if a credential or users file of ``cfg`` cannot be used.
+    """
     conf = zenoh.Config()
     conf.insert_json5("mode", json.dumps(cfg.mode))
     conf.insert_json5("listen/endpoints", json.dumps(cfg.listen))
@@ -34,6 +38,15 @@ def zenoh_config(cfg: SessionConfig) -> zenoh.Config:
     conf.insert_json5("transport/link/tx/keep_alive", json.dumps(_KEEP_ALIVES_PER_LEASE))
     if cfg.metadata:
         conf.insert_json5("metadata", json.dumps(cfg.metadata))
+    auth: dict[str, str] = {}
+    if cfg.credentials:
+        auth["user"], auth["password"] = security.read_credential(cfg.credentials)
+    if cfg.users:
+        auth["dictionary_file"] = security.check_users_file(cfg.users)
+    if auth:
+        conf.insert_json5("transport/auth/usrpwd", json.dumps(auth))
+    if cfg.access_control:
+        conf.insert_json5("access_control", json.dumps(cfg.access_control))
     return conf
 
 

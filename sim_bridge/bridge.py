@@ -299,8 +299,12 @@ class TrialRunner:
         options = self.options
         line = {"scenario": options.scenario.name, "seed": options.seed, "trial": number, "outcome": outcome,
                 "t_outcome_s": round(t_s, 6), "deadline_misses": misses, **options.tags}
-        self.out.write(json.dumps(line) + "\n")
-        self.out.flush()
+        try:
+            self.out.write(json.dumps(line) + "\n")
+            self.out.flush()
+        except BrokenPipeError:  # nobody reads the results any more: playing on is pointless
+            _log.warning("stdout closed: stopping after trial %d", number)
+            self.shutdown.request()
 
 
 def _robot_keys(scenario: Scenario) -> list[str]:
@@ -375,7 +379,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"error: {error}", file=sys.stderr)
         return 2
     finally:
-        results.close()
+        with contextlib.suppress(BrokenPipeError):
+            results.close()
     return 0
 
 

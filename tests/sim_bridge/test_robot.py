@@ -56,3 +56,14 @@ def test_robots_running_into_each_other_can_fall_and_take_seconds_to_stand_up(ma
                 ticks += 1
             assert math.isclose(ticks * 0.05, STAND_UP_S, abs_tol=0.1)
     assert 0 < fallen_trials < 8  # falling is a chance, not a certainty
+
+
+def test_walking_into_the_ball_pushes_it_along(make_scenario):
+    scenario = make_scenario([("blue", 1, -3.0, -2.0, 0.0)], (-2.6, -2.0))
+    with Trial(scenario, seed=0, trial=0) as trial:
+        trial.reset()
+        for _ in range(100):
+            obs = trial.step({"blue/1": Command(vx_mps=0.2)}, {})
+    robot, ball = obs.truth.robots[0], obs.truth.ball
+    assert ball.x_m > -2.6 + 0.5  # carried half a metre and more
+    assert ROBOT_RADIUS_M < ball.x_m - robot.x_m < ROBOT_RADIUS_M + BALL_RADIUS_M + 0.05  # at the feet

@@ -54,8 +54,14 @@ def _defender(params: Mapping[str, Any]) -> Defender:
     return Defender(msgspec.convert(params, DefenderParams))
 
 
+def _qcbr(params: Mapping[str, Any]):
+    from processes.strategies.qcbr import make_qcbr  # builds the case base: only when chosen
+
+    return make_qcbr(params)
+
+
 FACTORIES: dict[str, Callable[[Mapping[str, Any]], Any]] = {
-    "reactive": _reactive, "goalie": _goalie, "defender": _defender,
+    "qcbr": _qcbr, "reactive": _reactive, "goalie": _goalie, "defender": _defender,
 }
 
 

@@ -1,0 +1,123 @@
+"""The authored playbook, the Q-CBR strategy alone, and Q-CBR playing the real simulator."""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+
+import msgspec
+import pytest
+
+from cross.config import ConfigError
+from cross.messages import Action, Assignment, BallPercept, Percepts, Pose, RobotPercept, TeamState
+from processes.field import to_robot
+from processes.strategies.playbook import SITUATIONS, casebase, load_situations
+from processes.strategies.qcbr import Qcbr
+from processes.strategies.situation import Situation
+from qcbr.eopra import label
+
+
+def test_every_situation_gives_a_case_per_subset_of_opponents_and_its_mirror() -> None:
+    situations = load_situations()
+    cb = casebase()
+    assert len(cb) == 2 * sum(2 ** len(s.opponents) for s in situations)
+    ids = {c.id for c in cb.cases}
+    for s in situations:
+        assert {s.id, s.id + "~mirror", f"{s.id}/sees-none", f"{s.id}/sees-1~mirror"} <= ids
+    first = cb.cases[0]
+    s = situations[0]
+    assert first.problem.ball == label(s.coordinator, s.ball)
+    assert first.problem.opponents == tuple(label(s.coordinator, o) for o in s.opponents)
+    assert first.metric.ball == tuple(s.ball) and first.metric.teammates == tuple(map(tuple, s.teammates))
+
+
+def test_a_bad_situations_file_names_the_file_and_the_field(tmp_path) -> None:
+    bad = tmp_path / "plays.toml"
+    bad.write_text(SITUATIONS.read_text().replace('ball = [0.3, 0.0]', 'ball = "centre"', 1))
+    with pytest.raises(ConfigError, match=r"plays.toml: Expected `array`, got `str` - at `\$.situation\[0\].ball`"):
+        casebase(bad)
+
+
+def coordinator_view(case_id: str) -> tuple[Situation, tuple[float, float, float]]:
+    """A coordinator standing exactly in the authored scene ``case_id`` (blue/1, teammate blue/2)."""
+    s = next(x for x in load_situations() if x.id == case_id)
+    me = s.coordinator
+    ball = to_robot(me, *s.ball)
+    mate_pose = (s.teammates[0][0], s.teammates[0][1], 0.0)
+    opponents = [RobotPercept(x_m=x, y_m=y, team="red") for x, y in (to_robot(me, *o) for o in s.opponents)]
+    percepts = Percepts(ball=BallPercept(x_m=ball[0], y_m=ball[1]), robots=opponents)
+    mate = TeamState(tick=9, team="blue", robot=2, x_m=mate_pose[0], y_m=mate_pose[1], theta_rad=0.0,
+                     ball_seen=True, ball_distance_m=3.0)
+    return Situation(team="blue", robot=1, tick=10, playing=True, percepts=percepts,
+                     pose=Pose(x_m=me[0], y_m=me[1], theta_rad=me[2]), teammates=[mate], coordinator=1), mate_pose
+
+
+def test_the_coordinator_retrieves_the_authored_play_and_assigns_its_teammate() -> None:
+    situation, mate_pose = coordinator_view("kickoff-pass-right")
+    chosen = Qcbr().decide(situation)
+    assert chosen.case == "kickoff-pass-right"
+    assert chosen.retrieval.case == "kickoff-pass-right" and chosen.retrieval.sim == 1.0
+    assert chosen.retrieval.cost == 0.0 and chosen.retrieval.time_us > 0
+    # the receiver is not at its run target yet: the coordinator waits at the ball
+    assert (chosen.action.action, chosen.action.target) == ("walk_to", "ball")
+    (assigned,) = chosen.assignments
+    assert assigned.robot == 2 and assigned.case == "kickoff-pass-right"
+    walk, kick = assigned.actions
+    assert walk.action == "walk_to" and kick == Action(action="kick", target="goal")
+    # the run target, in the teammate's own frame, points to where the play sends it: (1.6, -1.5)
+    run_target = to_robot(mate_pose, 1.6, -1.5)
+    assert walk.target == label((0.0, 0.0, 0.0), run_target)
+
+
+def test_the_coordinator_keeps_its_play_between_retrievals() -> None:
+    q = Qcbr()
+    situation, _ = coordinator_view("open-shot")
+    first = q.decide(situation)
+    later = q.decide(dataclasses.replace(situation, tick=situation.tick + 5))
+    assert first.retrieval is not None and later.retrieval is None
+    assert later.case == first.case == "open-shot"
+    assert later.action == Action(action="kick", target="goal")
+    again = q.decide(dataclasses.replace(situation, tick=situation.tick + q.every_ticks))
+    assert again.retrieval is not None
+
+
+def test_an_executor_runs_to_its_target_then_plays_the_ball_when_it_arrives() -> None:
+    assignment = Assignment(robot=2, case="c", target="l,f",
+                            actions=[Action(action="walk_to", target="rf,f"), Action(action="kick", target="goal")])
+    coordinator = TeamState(tick=3, team="blue", robot=1, assignments=[assignment])
+
+    def executor(ball) -> Action:
+        s = Situation(team="blue", robot=2, tick=4, playing=True, coordinator=1, teammates=[coordinator],
+                      assignment=assignment, percepts=Percepts(ball=BallPercept(x_m=ball[0], y_m=ball[1])))
+        return Qcbr().decide(s).action
+
+    assert executor((2.0, 0.0)) == Action(action="walk_to", target="rf,f")
+    assert executor((0.4, 0.1)) == Action(action="kick", target="goal")
+
+
+def test_no_similar_case_falls_back_to_the_reactive_play() -> None:
+    s = Situation(team="blue", robot=1, tick=0, playing=True, coordinator=1,
+                  percepts=Percepts(ball=BallPercept(x_m=0.3, y_m=0.0),
+                                    robots=[RobotPercept(x_m=1.0, y_m=0.2, team="red")] * 4))
+    chosen = Qcbr().decide(s)  # four opponents: no case has that shape
+    assert chosen.retrieval.case == "reactive" and chosen.case == "reactive"
+    assert chosen.action.action == "kick"
+
+
+@pytest.mark.slow
+def test_qcbr_scores_in_the_simulator_against_an_absent_goalkeeper_and_replays_identically() -> None:
+    """Both attackers' six steps each, lockstep on a real PyBullet trial, red absent."""
+    from role_chain import play
+    from sim_bridge.scenario import load_scenario
+    from sim_bridge.trial import Trial
+
+    def run() -> tuple[str, str, int]:
+        with Trial(load_scenario("midfield"), seed=2, trial=0, absent=frozenset({"red/1", "red/2"})) as trial:
+            observations, stacks = play(trial, {"blue/1": "qcbr", "blue/2": "qcbr"}, max_ticks=1200)
+            digest = hashlib.sha256(b"".join(msgspec.msgpack.encode(o.truth) for o in observations)).hexdigest()
+            retrievals = sum(i.retrieval is not None for st in stacks.values() for i in st.intents)
+            return trial.outcome.kind, digest, retrievals
+
+    first = run()
+    assert first[0] == "goal" and first[2] > 0
+    assert run() == first

@@ -4,9 +4,9 @@ Only the torso collides: one capsule of radius ``ROBOT_RADIUS_M`` from the groun
 ``ROBOT_CAPSULE_TOP_M``, which the ball bounces off, rays stop at, and which lies on the ground
 when the robot has fallen. Head (pan, tilt; the camera sits in it), arms and legs are visual links
 whose joints are set kinematically every control tick; their centres of mass sit on their joint
-axes and their motors are off, so gravity does not move them between ticks and they cost the
-solver almost nothing (measured: joint motors made a 4-robot step 5x slower, and each link costs
-about 1.5 µs per physics step, so the legs are one link each).
+axes and their motors are off, so gravity does not move them between ticks. Measured on four
+robots: joint motors made a physics step 5x slower, and each awake link costs about 1.5 µs per
+step, so the legs are one link each and the bodies may sleep (see :func:`build_humanoid`).
 
 The base frame is the ground point under the torso, +x forward, so posing a standing robot is
 ``(x, y, 0)`` with its yaw.

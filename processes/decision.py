@@ -60,8 +60,14 @@ def _qcbr(params: Mapping[str, Any]):
     return make_qcbr(params)
 
 
+def _metric(params: Mapping[str, Any]):
+    from processes.strategies.metric import make_metric
+
+    return make_metric(params)
+
+
 FACTORIES: dict[str, Callable[[Mapping[str, Any]], Any]] = {
-    "qcbr": _qcbr, "reactive": _reactive, "goalie": _goalie, "defender": _defender,
+    "qcbr": _qcbr, "metric": _metric, "reactive": _reactive, "goalie": _goalie, "defender": _defender,
 }
 
 

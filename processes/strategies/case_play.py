@@ -1,0 +1,105 @@
+"""The coordinator and executor behaviour that Q-CBR and the metric method share.
+
+The coordinator retrieves every ``retrieve_every_s`` (how, is the subclass's :meth:`retrieve`)
+and keeps the play in between; it plays the ball action of the case, holding a pass (waiting at
+the ball) until the receiver is near its point or the play has lasted ``pass_wait_s``. A
+retrieval without a candidate falls back to the reactive play, teammates told to wait. Executors
+follow the coordinator's latest assignment (:func:`team_play.next_action`); robots without one
+stand and watch the ball.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+
+import msgspec
+
+from cross.messages import Action, Assignment, Intent, RetrievalRecord
+from processes.strategies.reactive import Reactive
+from processes.strategies.situation import Situation, intent
+from processes.strategies.team_play import next_action
+
+
+class CasePlayParams(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
+    retrieve_every_s: float = 1.0
+    reach_m: float = 0.6  # the ball this close to an executor: it plays its ball action
+    pass_ready_m: float = 0.5  # pass once the receiver is this close to its point ...
+    pass_wait_s: float = 3.0  # ... or once the play is this old
+    period_s: float = 0.05
+    situations: str = ""  # another authored list instead of the shipped one
+
+
+@dataclass
+class Play:
+    """The case the coordinator plays since ``tick``: its own actions, the executors' assignments,
+    and for each pass's field point the robot receiving it."""
+
+    tick: int
+    case: str
+    coordinator_actions: list[Action]
+    assignments: list[Assignment]
+    fallback: bool = False
+    receivers: dict[tuple[float, float], int] = field(default_factory=dict)
+
+
+class CasePlayer(ABC):
+    """Base of the case-based strategies; subclasses set ``name`` and implement :meth:`retrieve`."""
+
+    name = "case"
+
+    def __init__(self, params: CasePlayParams) -> None:
+        self.p = params
+        self.reactive = Reactive()
+        self.every_ticks = max(1, round(params.retrieve_every_s / params.period_s))
+        self.play: Play | None = None
+
+    @abstractmethod
+    def retrieve(self, s: Situation, ball: tuple[float, float]) -> tuple[Play, RetrievalRecord]:
+        """Retrieve and reuse a case for the coordinator's situation ``s`` (ball in its frame)."""
+
+    def reset(self) -> None:
+        self.play = None
+
+    def decide(self, s: Situation) -> Intent:
+        if not s.playing:
+            return intent(self.name, "wait")
+        if s.is_coordinator:
+            return self._coordinate(s)
+        self.play = None
+        if s.assignment is not None and s.assignment.actions:
+            chosen = next_action(list(s.assignment.actions), s, self.p.reach_m)
+            return Intent(strategy=self.name, action=chosen, case=s.assignment.case)
+        return intent(self.name, "wait" if s.ball_robot() is not None else "search_ball")
+
+    def _coordinate(self, s: Situation) -> Intent:
+        ball = s.ball_robot()
+        if ball is None:
+            self.play = None
+            return intent(self.name, "search_ball")
+        record = None
+        if self.play is None or s.tick - self.play.tick >= self.every_ticks:
+            self.play, record = self.retrieve(s, ball)
+        play = self.play
+        if play.fallback:
+            chosen = self.reactive.decide(s).action
+        else:
+            chosen = next_action(play.coordinator_actions, s, math.inf)  # the coordinator plays the ball
+            if chosen.action == "pass" and not self._receiver_ready(s, play, chosen):
+                chosen = Action(action="walk_to", target="ball")  # wait at the ball for the run
+        return Intent(strategy=self.name, action=chosen, case=play.case, retrieval=record,
+                      assignments=play.assignments)
+
+    def _receiver_ready(self, s: Situation, play: Play, chosen: Action) -> bool:
+        if s.tick - play.tick >= round(self.p.pass_wait_s / self.p.period_s):
+            return True
+        robot = play.receivers.get((chosen.x_m, chosen.y_m))
+        mate = next((m for m in s.teammates if m.robot == robot), None)
+        return mate is None or math.hypot(mate.x_m - chosen.x_m, mate.y_m - chosen.y_m) <= self.p.pass_ready_m
+
+
+def fallback_play(s: Situation, case: str, robots: list[int]) -> Play:
+    """The reactive play: the coordinator as the reactive agent, the teammates waiting."""
+    waits = [Assignment(robot=r, case=case, actions=[Action(action="wait")]) for r in robots]
+    return Play(s.tick, case, [], waits, fallback=True)

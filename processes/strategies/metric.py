@@ -1,0 +1,110 @@
+"""The metric CBR of Ros et al. (PAPER.md §5): retrieval on localized global positions.
+
+The coordinator describes the scene in the field frame as its localization gives it: the ball
+(its own percept through its pose), its own pose, its teammates' poses from the team channel and
+the opponents in view (through its pose). Plays are authored for the team attacking +x, so a
+team attacking -x turns its scene by half a turn first and its answers back. Retrieval is
+:class:`qcbr.metric.MetricRetriever`; reuse moves the case with the ball's displacement, as Ros et
+al. adapt it: every label of the case (seen by the case's coordinator) becomes the field point it
+names from the moved case coordinator, so executors get metric targets. The rest (keeping the
+play, holding a pass, executing, falling back to the reactive play) is :mod:`case_play`.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+
+import msgspec
+
+from cross.messages import Action, Assignment, RetrievalRecord
+from processes.field import to_field
+from processes.planning import label_point
+from processes.strategies.case_play import CasePlayer, CasePlayParams, Play, fallback_play
+from processes.strategies.playbook import SITUATIONS, casebase
+from processes.strategies.situation import Situation
+from processes.strategies.team_play import opponents_seen
+from qcbr import cases as qc
+from qcbr.eopra import LABEL_INDEX
+from qcbr.metric import CLEARANCE_M, COST_THRESHOLD_M, MetricRetriever
+
+
+class MetricParams(CasePlayParams, kw_only=True, forbid_unknown_fields=True):
+    cost_threshold_m: float = COST_THRESHOLD_M
+    clearance_m: float = CLEARANCE_M
+
+
+class Metric(CasePlayer):
+    name = "metric"
+
+    def __init__(self, params: MetricParams | None = None) -> None:
+        super().__init__(params or MetricParams())
+        path = Path(self.p.situations) if self.p.situations else SITUATIONS
+        self.retriever = MetricRetriever(casebase(path), cost_threshold_m=self.p.cost_threshold_m,
+                                         clearance_m=self.p.clearance_m)
+
+    def retrieve(self, s: Situation, ball: tuple[float, float]) -> tuple[Play, RetrievalRecord]:
+        mates = [m for m in s.teammates if not m.fallen]
+        if s.pose is None:  # the metric method has nothing to reason on without localization
+            return fallback_play(s, "reactive", [m.robot for m in mates]), RetrievalRecord(case="reactive", time_us=0.0)
+        turn = s.attack  # +1: the authored frame; -1: half a turn
+        pose = (s.pose.x_m, s.pose.y_m, s.pose.theta_rad)
+
+        def authored(p: tuple[float, float]) -> tuple[float, float]:
+            return turn * p[0], turn * p[1]
+
+        scene = qc.MetricScene(
+            ball=authored(to_field(pose, *ball)),
+            coordinator=(*authored(pose[:2]), pose[2] + (0.0 if turn > 0 else math.pi)),
+            teammates=tuple(authored((m.x_m, m.y_m)) for m in mates),
+            opponents=tuple(authored(to_field(pose, *o)) for o in opponents_seen(s)),
+        )
+        start = time.perf_counter()
+        found = self.retriever.retrieve(scene)
+        elapsed_us = (time.perf_counter() - start) * 1e6
+        record = RetrievalRecord(case=found.case.id, time_us=elapsed_us, sim=found.sim or 0.0,
+                                 cost=found.cost_m or 0.0)
+        if found.fallback:
+            return fallback_play(s, found.case.id, [m.robot for m in mates]), record
+        case = found.case
+        dx, dy = scene.ball[0] - case.metric.ball[0], scene.ball[1] - case.metric.ball[1]
+        cx, cy, ct = case.metric.coordinator
+        moved = (cx + dx, cy + dy, ct)  # the case, adapted by the ball's displacement
+
+        def field_point(target: str) -> tuple[float, float]:
+            return authored(to_field(moved, *label_point(target)))  # a half turn is its own inverse
+
+        runs = [[a.target for a in acts if isinstance(a, qc.WalkTo) and a.target in LABEL_INDEX]
+                for acts in case.solution.teammates]
+        players = found.teammates or ()
+        receivers = {"coordinator": pose[:2]}
+        receiving: dict[tuple[float, float], int] = {}
+        for slot, player in enumerate(players):
+            point = field_point(runs[slot][0]) if runs[slot] else (mates[player].x_m, mates[player].y_m)
+            receivers[f"teammate{slot + 1}"] = point
+            receiving[point] = mates[player].robot
+
+        def wire(action: qc.Action) -> Action:
+            target = getattr(action, "target", None)
+            if isinstance(action, qc.Pass):
+                point = receivers.get(action.to)
+                return Action(action="pass", x_m=point[0], y_m=point[1]) if point else Action(action="kick", target="goal")
+            if target in LABEL_INDEX:
+                x, y = field_point(target)
+                return Action(action=action.__struct_config__.tag, x_m=x, y_m=y)
+            return Action(action=action.__struct_config__.tag, target=target or "")
+
+        assignments = []
+        for slot, player in enumerate(players):
+            actions = [wire(a) for a in case.solution.teammates[slot]]
+            first = next((a for a in actions if a.x_m is not None), None)
+            assignments.append(Assignment(robot=mates[player].robot, case=case.id, actions=actions,
+                                          target_x_m=first.x_m if first else None,
+                                          target_y_m=first.y_m if first else None))
+        coordinator = [wire(a) for a in case.solution.coordinator]
+        return Play(s.tick, case.id, coordinator, assignments, receivers=receiving), record
+
+
+def make_metric(params) -> Metric:
+    return Metric(msgspec.convert(dict(params), MetricParams))

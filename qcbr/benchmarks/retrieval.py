@@ -4,8 +4,9 @@ One seeded case base of the largest size is generated (4-object setting: 1 teamm
 opponents; see :mod:`qcbr.generate`); each size uses its first N cases. Each retriever packs once,
 then answers the same seeded queries, which come from the same scene distribution as the cases
 (the qualitative retriever gets the scene's labels, the metric one its positions). Times are
-medians per query in milliseconds on one core; the reference loop runs on fewer queries and not
-above :data:`REFERENCE_MAX_SIZE`. Every reference answer is checked against the vectorised one.
+medians per query in milliseconds on one core, Q-CBR and metric timed in turn on each query; the
+reference loop runs on fewer queries and not above :data:`REFERENCE_MAX_SIZE`. Every reference
+answer is checked against the vectorised one.
 """
 
 from __future__ import annotations
@@ -72,8 +73,7 @@ def measure(sizes: Sequence[int], queries: int, seed: int, threshold: float) -> 
         cb = CaseBase(cases=full.cases[:n])
         qcbr = Retriever(cb, threshold=threshold)
         metric = MetricRetriever(cb)
-        q_ms = _median_ms(qcbr.retrieve, [p for p, _ in scenes])
-        m_ms = _median_ms(metric.retrieve, [s for _, s in scenes])
+        q_ms, m_ms = _interleaved_median_ms(qcbr.retrieve, metric.retrieve, scenes)
         ref_ms = None
         agree = None
         if n <= REFERENCE_MAX_SIZE:
@@ -95,6 +95,24 @@ def measure(sizes: Sequence[int], queries: int, seed: int, threshold: float) -> 
         })
     return {"setting": SETTING, "queries": queries, "seed": seed, "threshold": threshold,
             "results": results}
+
+
+def _interleaved_median_ms(qcbr: Callable, metric: Callable, scenes: list) -> tuple[float, float]:
+    """Median ms per query of both, timed query by query in turn, so that a change of machine
+    load affects both alike."""
+    for problem, scene in scenes[:3]:
+        qcbr(problem)
+        metric(scene)
+    q_ns, m_ns = [], []
+    for problem, scene in scenes:
+        t0 = time.perf_counter_ns()
+        qcbr(problem)
+        t1 = time.perf_counter_ns()
+        metric(scene)
+        t2 = time.perf_counter_ns()
+        q_ns.append(t1 - t0)
+        m_ns.append(t2 - t1)
+    return statistics.median(q_ns) / 1e6, statistics.median(m_ns) / 1e6
 
 
 def _median_ms(fn: Callable, items: list, warmup: int = 3) -> float:

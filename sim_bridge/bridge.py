@@ -17,7 +17,9 @@ until every present robot has answered once or ``--startup-timeout-s`` passes, s
 after it. After the trials it has printed one JSON line per trial on stdout (``scenario``,
 ``seed``, ``trial``, ``outcome``, ``t_outcome_s``, ``deadline_misses`` and the ``--tag`` pairs)
 and exits 0; SIGINT/SIGTERM abort the running trial (the referee says ``aborted``), close the
-session and exit 0. User errors print one ``error:`` line and exit 2::
+session and exit 0. The settings come from the flags, or from ``--params-json`` as the ``cross``
+manager passes a compose file's parameters (see :class:`Params`). User errors print one
+``error:`` line and exit 2::
 
     python -m sim_bridge.bridge --scenario midfield --seed 1 --trials 10 --mode lockstep \\
         --absent red/1 --vision-noise 1.5 --record-dir runs/truth --tag strategy=qcbr
@@ -311,53 +313,99 @@ def _robot_keys(scenario: Scenario) -> list[str]:
     return [placement.key for placement in scenario.robots]
 
 
-def parse_options(args: argparse.Namespace) -> Options:
-    """The options of the command line; raises ScenarioError or UsageError for a user error."""
-    scenario = load_scenario(args.scenario)
-    robots = _robot_keys(scenario)
-    for robot in args.absent:
-        if robot not in robots:
-            raise UsageError(f"--absent {robot}: no such robot in scenario {scenario.name} (robots: {', '.join(robots)})")
+class Params(msgspec.Struct, kw_only=True):
+    """The bridge's settings as a compose file gives them (``--params-json``, the manager's way):
+    the keys of the flags with underscores, ``tags`` as a table. Keys meant for other processes
+    are ignored; a flag given on the command line wins over its key."""
+
+    scenario: str | None = None
+    seed: int = 0
+    trials: int = 1
+    first_trial: int = 0
+    mode: Literal["lockstep", "realtime"] = "lockstep"
+    absent: list[str] = []
+    vision_noise: float = 1.0
+    tick_deadline_s: float = 1.0
+    startup_timeout_s: float = 60.0
+    record_dir: str | None = None
+    tags: dict[str, str] = {}
+
+
+def _params(text: str) -> Params:
+    try:
+        raw = json.loads(text)
+    except json.JSONDecodeError as error:
+        raise UsageError(f"--params-json: not JSON ({error})") from None
+    if not isinstance(raw, dict):
+        raise UsageError("--params-json: expected a JSON object")
+    try:
+        return msgspec.convert({k: v for k, v in raw.items() if k in Params.__struct_fields__}, Params)
+    except msgspec.ValidationError as error:
+        raise UsageError(f"--params-json: {error}") from None
+
+
+def _tags(items: list[str]) -> dict[str, str]:
     tags = {}
-    for item in args.tag:
+    for item in items:
         name, sep, value = item.partition("=")
         if not sep or not name:
             raise UsageError(f"--tag {item!r}: expected KEY=VALUE")
+        tags[name] = value
+    return tags
+
+
+def parse_options(args: argparse.Namespace) -> Options:
+    """The options of the command line over those of ``--params-json``; raises ScenarioError or
+    UsageError for a user error."""
+    params = _params(args.params_json)
+    given = {name: getattr(args, name) for name in Params.__struct_fields__ if name != "tags"}
+    merged = msgspec.structs.replace(params, **{k: v for k, v in given.items() if v is not None})
+    tags = _tags(args.tag) if args.tag is not None else merged.tags
+    if merged.scenario is None:
+        raise UsageError("--scenario: required (a packaged scenario name or a TOML file)")
+    scenario = load_scenario(merged.scenario)
+    robots = _robot_keys(scenario)
+    for robot in merged.absent:
+        if robot not in robots:
+            raise UsageError(f"--absent {robot}: no such robot in scenario {scenario.name} (robots: {', '.join(robots)})")
+    for name in tags:
         if name in RESULT_FIELDS:
             raise UsageError(f"--tag {name}: would hide the result field of that name")
-        tags[name] = value
-    for flag, value in (("--seed", args.seed), ("--first-trial", args.first_trial), ("--trials", args.trials)):
+    for flag, value in (("--seed", merged.seed), ("--first-trial", merged.first_trial), ("--trials", merged.trials)):
         if value < 0:
             raise UsageError(f"{flag} {value}: expected a number >= 0")
-    for flag, value in (("--tick-deadline-s", args.tick_deadline_s), ("--startup-timeout-s", args.startup_timeout_s)):
+    for flag, value in (("--tick-deadline-s", merged.tick_deadline_s), ("--startup-timeout-s", merged.startup_timeout_s)):
         if not value > 0:
             raise UsageError(f"{flag} {value}: expected a positive number of seconds")
-    if not args.vision_noise >= 0:
-        raise UsageError(f"--vision-noise {args.vision_noise}: expected a factor >= 0")
+    if not merged.vision_noise >= 0:
+        raise UsageError(f"--vision-noise {merged.vision_noise}: expected a factor >= 0")
     return Options(
-        scenario=scenario, seed=args.seed, first_trial=args.first_trial, trials=args.trials, mode=args.mode,
-        absent=frozenset(args.absent), vision_noise=args.vision_noise, tick_deadline_s=args.tick_deadline_s,
-        startup_timeout_s=args.startup_timeout_s, record_dir=args.record_dir, tags=tags,
+        scenario=scenario, seed=merged.seed, first_trial=merged.first_trial, trials=merged.trials, mode=merged.mode,
+        absent=frozenset(merged.absent), vision_noise=merged.vision_noise, tick_deadline_s=merged.tick_deadline_s,
+        startup_timeout_s=merged.startup_timeout_s,
+        record_dir=None if merged.record_dir is None else Path(merged.record_dir), tags=tags,
     )
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The flags; each defaults to None so that ``--params-json`` can give it (see :class:`Params`)."""
     parser = argparse.ArgumentParser(prog="python -m sim_bridge.bridge", description=__doc__.split("\n\n")[0])
-    parser.add_argument("--scenario", required=True, help="packaged scenario name (midfield, wing) or a TOML file")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--trials", type=int, default=1, help="how many trials to play (default 1)")
-    parser.add_argument("--first-trial", type=int, default=0, help="number of the first trial (default 0)")
-    parser.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
-    parser.add_argument("--absent", action="append", default=[], metavar="TEAM/ROBOT",
+    parser.add_argument("--scenario", help="packaged scenario name (midfield, wing) or a TOML file (required)")
+    parser.add_argument("--seed", type=int, help="the seed of every random draw (default 0)")
+    parser.add_argument("--trials", type=int, help="how many trials to play (default 1)")
+    parser.add_argument("--first-trial", type=int, help="number of the first trial (default 0)")
+    parser.add_argument("--mode", choices=("lockstep", "realtime"), help="default lockstep")
+    parser.add_argument("--absent", action="append", metavar="TEAM/ROBOT",
                         help="leave this robot out of the world, e.g. red/1; repeatable")
-    parser.add_argument("--vision-noise", type=float, default=1.0, help="camera noise factor (default 1.0)")
-    parser.add_argument("--tick-deadline-s", type=float, default=1.0,
+    parser.add_argument("--vision-noise", type=float, help="camera noise factor (default 1.0)")
+    parser.add_argument("--tick-deadline-s", type=float,
                         help="lockstep: longest wait for a tick's commands (default 1.0)")
-    parser.add_argument("--startup-timeout-s", type=float, default=60.0,
+    parser.add_argument("--startup-timeout-s", type=float,
                         help="longest wait for every robot's first command (default 60)")
-    parser.add_argument("--record-dir", type=Path, help="record each trial's truth stream into this folder")
-    parser.add_argument("--tag", action="append", default=[], metavar="KEY=VALUE",
+    parser.add_argument("--record-dir", help="record each trial's truth stream into this folder")
+    parser.add_argument("--tag", action="append", metavar="KEY=VALUE",
                         help="copied into every result line, e.g. strategy=qcbr; repeatable")
+    parser.add_argument("--params-json", default="{}", help="the settings as a JSON object (the manager's way)")
     add_session_flags(parser)
     return parser
 

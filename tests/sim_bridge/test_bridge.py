@@ -183,6 +183,9 @@ def test_sigterm_aborts_the_trial_and_exits_cleanly(hub, bridge_process):
     (["--scenario", "midfield", "--absent", "red/9"], "--absent red/9: no such robot in scenario midfield"),
     (["--scenario", "midfield", "--tag", "seed=3"], "--tag seed: would hide the result field"),
     (["--scenario", "midfield", "--tick-deadline-s", "0"], "--tick-deadline-s 0.0: expected a positive number"),
+    ([], "--scenario: required"),
+    (["--params-json", '{"scenario": "midfield", "seed": "one"}'], "--params-json: Expected `int`, got `str` - at `$.seed`"),
+    (["--params-json", "[1]"], "--params-json: expected a JSON object"),
 ])
 def test_bad_flags_get_one_line_and_exit_2(flags, expected):
     process = subprocess.run([sys.executable, "-m", "sim_bridge.bridge", *flags], capture_output=True, text=True,
@@ -211,3 +214,16 @@ def test_a_commands_kick_is_used_once_and_older_messages_do_not_replace_newer():
     commands.put_command("blue/1", Command(tick=6))
     commands.put_command("red/1", Command(tick=6))
     assert commands.missing(6) == ["blue/1"]
+
+
+def test_params_json_gives_the_settings_the_flags_win_and_other_keys_are_ignored():
+    from sim_bridge.bridge import build_parser, parse_options
+
+    params = {"scenario": "wing", "seed": 3, "trials": 5, "mode": "realtime", "absent": ["red/1"],
+              "tags": {"strategy": "qcbr"}, "team_robots": [1, 2], "strategy": "qcbr"}
+    options = parse_options(build_parser().parse_args(["--params-json", json.dumps(params), "--seed", "9"]))
+    assert (options.scenario.name, options.seed, options.trials, options.mode) == ("wing", 9, 5, "realtime")
+    assert options.absent == {"red/1"} and options.tags == {"strategy": "qcbr"}
+    defaults = parse_options(build_parser().parse_args(["--scenario", "midfield"]))
+    assert (defaults.seed, defaults.trials, defaults.first_trial, defaults.mode, defaults.vision_noise) == (0, 1, 0, "lockstep", 1.0)
+    assert (defaults.tick_deadline_s, defaults.startup_timeout_s, defaults.record_dir, defaults.tags) == (1.0, 60.0, None, {})

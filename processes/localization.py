@@ -38,7 +38,7 @@ _MARGIN_M = 0.5  # robots may stand a little outside the lines
 class LocalizationParams(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     """Tuning of the particle filter."""
 
-    particles: int = 1000
+    particles: int = 500  # the low end of the usual 500-2000: enough here, and cheap
     placement_spread_m: float = 0.4  # covers the scenario's perturbation of kick-off poses
     placement_spread_rad: float = 0.3
     odometry_trans_ratio: float = 0.1  # translation noise per metre walked
@@ -142,9 +142,10 @@ class Localization:
         sigma_m = self.p.odometry_trans_ratio * walked + self.p.odometry_floor_m
         sigma_rad = (self.p.odometry_rot_ratio * abs(dtheta) + self.p.odometry_rot_per_m * walked
                      + self.p.odometry_floor_rad)
-        ndx = dx + self.rng.normal(0.0, sigma_m, n)
-        ndy = dy + self.rng.normal(0.0, sigma_m, n)
-        ndt = dtheta + self.rng.normal(0.0, sigma_rad, n)
+        noise = self.rng.standard_normal((3, n))
+        ndx = dx + sigma_m * noise[0]
+        ndy = dy + sigma_m * noise[1]
+        ndt = dtheta + sigma_rad * noise[2]
         theta = self.particles[:, 2]
         c, s = np.cos(theta), np.sin(theta)
         self.particles[:, 0] += c * ndx - s * ndy
@@ -249,9 +250,10 @@ class Localization:
         ix = np.clip(((pts[:, 0] - x0) / cell).astype(int), 1, nx - 2)
         iy = np.clip(((pts[:, 1] - y0) / cell).astype(int), 1, ny - 2)
         grid = np.bincount(ix * ny + iy, weights=w, minlength=nx * ny).reshape(nx, ny)
-        padded = np.pad(grid, 1)
-        block = sum(padded[1 + dx:1 + dx + nx, 1 + dy:1 + dy + ny] for dx in (-1, 0, 1) for dy in (-1, 0, 1))
+        # the border cells are empty (indices clipped to 1 .. n-2), so the 3 x 3 sums need no padding
+        block = sum(grid[1 + dx:nx - 1 + dx, 1 + dy:ny - 1 + dy] for dx in (-1, 0, 1) for dy in (-1, 0, 1))
         bx, by = np.unravel_index(int(np.argmax(block)), block.shape)
+        bx, by = bx + 1, by + 1
         in_block = (np.abs(ix - bx) <= 1) & (np.abs(iy - by) <= 1)
         centre = (w * in_block) @ pts[:, :2] / max(float(w @ in_block), 1e-300)
         member = ((pts[:, :2] - centre) ** 2).sum(axis=1) <= cell**2

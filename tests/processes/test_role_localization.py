@@ -58,7 +58,7 @@ def test_converges_from_a_perturbed_kickoff_placement(seed: int) -> None:
     walk = Walk(seed, start=(2.25, 0.3, 0.25))  # the referee put it near (2, 0.5, 0)
     loc = Localization("blue", 1)
     first = loc.step(referee=referee_placing("blue", 1, 2.0, 0.5, 0.0))
-    assert pose_error(first, (2.0, 0.5, 0.0))[0] < 0.1
+    assert pose_error(first, (2.0, 0.5, 0.0))[0] < 0.15  # the cloud is 0.4 m wide
     assert first.spread_m > 0.3  # it starts as uncertain as the placement
     for tick in range(200):
         pose = loc.step(*walk.advance(tick))

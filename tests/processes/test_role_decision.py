@@ -7,7 +7,7 @@ import math
 import pytest
 
 from cross.config import ConfigError
-from cross.messages import BallPercept, Percepts, Pose, Referee, TeamState
+from cross.messages import BallPercept, Percepts, Referee, TeamState
 from processes.control import Control
 from processes.decision import Decision, DecisionParams, make_strategy
 from processes.planning import Planning

@@ -14,6 +14,7 @@ A new trial announced by the referee resets the strategy and the election.
 from __future__ import annotations
 
 import math
+import sys
 from collections.abc import Callable, Iterable, Mapping
 from typing import Any, Literal
 
@@ -206,5 +207,19 @@ def make_role(ctx: RoleContext) -> DecisionRole:
     return DecisionRole(ctx)
 
 
+def cli(argv: list[str] | None = None) -> int:
+    """The decision process; ``--strategy NAME`` is short for ``--param strategy=NAME``."""
+    args = list(sys.argv[1:] if argv is None else argv)
+    for i, arg in enumerate(args):
+        if arg == "--strategy" and i + 1 < len(args):
+            args[i:i + 2] = ["--param", f"strategy={args[i + 1]}"]
+            break
+        if arg.startswith("--strategy="):
+            args[i] = "--param"
+            args.insert(i + 1, f"strategy={arg.split('=', 1)[1]}")
+            break
+    return main(make_role, args)
+
+
 if __name__ == "__main__":
-    raise SystemExit(main(make_role))
+    raise SystemExit(cli())

@@ -3,7 +3,7 @@
 It stands ``line_offset_m`` in front of its goal line, level with the ball across the goal mouth
 (at most ``max_side_m`` off the middle, so a post is never left wide open), and kicks the ball away
 upfield once the ball is within ``clear_within_m`` of it inside its own penalty area. Without a
-ball it goes back to the middle of its goal and looks around.
+ball it goes back to the middle of its goal and faces the field while its head scans.
 """
 
 from __future__ import annotations
@@ -45,9 +45,12 @@ class Goalie:
         if ball is None:
             if near:  # no pose to aim with: clear it straight ahead
                 return intent(self.name, "kick")
-            if s.pose is not None and math.hypot(s.pose.x_m - home_x, s.pose.y_m) > self.p.home_tolerance_m:
+            if s.pose is None:
+                return intent(self.name, "search_ball")
+            if math.hypot(s.pose.x_m - home_x, s.pose.y_m) > self.p.home_tolerance_m:
                 return intent(self.name, "walk_to", x_m=home_x, y_m=0.0)
-            return intent(self.name, "search_ball")
+            # At home: face the field and let the head scan, rather than turn away from the goal.
+            return intent(self.name, "turn", x_m=0.0, y_m=0.0)
         if near and abs(ball[0] - goal_x) <= self.p.penalty_depth_m:
             # Clear upfield, towards the touch line on the ball's side, away from the goal mouth.
             return intent(self.name, "kick", x_m=goal_x + inward * 3.0, y_m=math.copysign(2.0, ball[1]))

@@ -53,7 +53,8 @@ def test_goalie_clears_a_close_ball_upfield_and_goes_home_without_one() -> None:
     assert kind == "kick" and x < 4.5 - 2.0 and abs(y) == 2.0
     kind, _, x, y = act(Goalie(), team="red", pose=(3.0, 1.0, math.pi))
     assert (kind, x, y) == ("walk_to", pytest.approx(4.25), 0.0)
-    assert act(Goalie(), team="red", pose=(4.25, 0.05, math.pi))[0] == "search_ball"
+    assert act(Goalie(), team="red", pose=(4.25, 0.05, math.pi)) == ("turn", "", 0.0, 0.0)  # face the field
+    assert act(Goalie(), team="red")[0] == "search_ball"  # lost: no pose, no ball
     assert act(Goalie(), team="blue", pose=(-3.0, 0.0, 0.0))[2] == pytest.approx(-4.25)
 
 

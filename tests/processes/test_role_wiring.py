@@ -64,7 +64,7 @@ def test_a_repeated_tick_is_answered_with_the_same_outputs_without_stepping_agai
 
 def test_a_bad_parameter_on_the_command_line_is_one_line_and_exit_code_2() -> None:
     run = subprocess.run([sys.executable, "-m", "processes.decision", "--team", "blue", "--robot", "1",
-                          "--param", "strategy=striker"], capture_output=True, text=True, timeout=60)
+                          "--strategy", "striker"], capture_output=True, text=True, timeout=60)
     assert run.returncode == 2
     assert run.stderr.strip().splitlines() == [
         "error: strategy 'striker' is unknown: expected one of qcbr|metric|reactive|goalie|defender"]

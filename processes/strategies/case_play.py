@@ -2,7 +2,8 @@
 
 The coordinator retrieves every ``retrieve_every_s`` (how, is the subclass's :meth:`retrieve`)
 and keeps the play in between; it plays the ball action of the case, holding a pass (waiting at
-the ball) until the receiver is near its point or the play has lasted ``pass_wait_s``. A
+the ball) until the receiver is near its point, the play has lasted ``pass_wait_s`` or an
+opponent comes within ``pass_pressure_m`` of the ball. A
 retrieval without a candidate falls back to the reactive play, teammates told to wait. Executors
 follow the coordinator's latest assignment (:func:`team_play.next_action`); robots without one
 stand and watch the ball.
@@ -19,14 +20,15 @@ import msgspec
 from cross.messages import Action, Assignment, Intent, RetrievalRecord
 from processes.strategies.reactive import Reactive
 from processes.strategies.situation import Situation, intent
-from processes.strategies.team_play import next_action
+from processes.strategies.team_play import next_action, opponents_seen
 
 
 class CasePlayParams(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     retrieve_every_s: float = 1.0
     reach_m: float = 0.6  # the ball this close to an executor: it plays its ball action
     pass_ready_m: float = 0.5  # pass once the receiver is this close to its point ...
-    pass_wait_s: float = 3.0  # ... or once the play is this old
+    pass_wait_s: float = 3.0  # ... or once the play is this old ...
+    pass_pressure_m: float = 1.2  # ... or at once when an opponent is this close to the ball
     period_s: float = 0.05
     situations: str = ""  # another authored list instead of the shipped one
 
@@ -93,6 +95,9 @@ class CasePlayer(ABC):
 
     def _receiver_ready(self, s: Situation, play: Play, chosen: Action) -> bool:
         if s.tick - play.tick >= round(self.p.pass_wait_s / self.p.period_s):
+            return True
+        ball = s.ball_robot()
+        if any(math.dist(o, ball) <= self.p.pass_pressure_m for o in opponents_seen(s)):
             return True
         robot = play.receivers.get((chosen.x_m, chosen.y_m))
         mate = next((m for m in s.teammates if m.robot == robot), None)

@@ -227,3 +227,17 @@ def test_params_json_gives_the_settings_the_flags_win_and_other_keys_are_ignored
     defaults = parse_options(build_parser().parse_args(["--scenario", "midfield"]))
     assert (defaults.seed, defaults.trials, defaults.first_trial, defaults.mode, defaults.vision_noise) == (0, 1, 0, "lockstep", 1.0)
     assert (defaults.tick_deadline_s, defaults.startup_timeout_s, defaults.record_dir, defaults.tags) == (1.0, 60.0, None, {})
+
+
+def test_realtime_plays_on_without_commands_at_the_clock_rate(hub, bridge_process):
+    endpoint, session = hub
+    subscriber, next_clock = listen(session, keys.SIM_CLOCK, Clock)
+    process = bridge_process("--mode", "realtime", "--trials", "1", "--startup-timeout-s", "0.2", time_limit_s=0.5)
+    out, err = process.communicate(timeout=WAIT_S)
+    assert process.returncode == 0, err
+    result = json.loads(out)
+    assert (result["outcome"], result["t_outcome_s"], result["deadline_misses"]) == ("timeout", 0.5, 0)
+    clocks = [c for c in iter(lambda: next_clock(1.0), None)][:100]
+    assert {c.mode for c in clocks} == {"realtime"}
+    assert [c.tick for c in clocks if c.tick > clocks[0].tick] == list(range(clocks[0].tick + 1, clocks[0].tick + 11))
+    subscriber.undeclare()

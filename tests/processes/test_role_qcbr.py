@@ -121,3 +121,21 @@ def test_qcbr_scores_in_the_simulator_against_an_absent_goalkeeper_and_replays_i
     first = run()
     assert first[0] == "goal" and first[2] > 0
     assert run() == first
+
+
+def test_a_pass_waits_for_the_run_unless_an_opponent_closes_in_or_the_play_grows_old() -> None:
+    q = Qcbr()
+    calm, _ = coordinator_view("kickoff-pass-right")  # defender 1.9 m from the ball
+    assert q.decide(calm).action.action == "walk_to"
+    old = q.decide(dataclasses.replace(calm, tick=calm.tick + round(q.p.pass_wait_s / q.p.period_s)))
+    assert old.retrieval is not None  # a new retrieval of the same play ...
+    assert old.action.action == "walk_to"  # ... restarts the wait
+    q.every_ticks = 10_000  # keep the first play
+    q.reset()
+    q.decide(calm)
+    late = q.decide(dataclasses.replace(calm, tick=calm.tick + round(q.p.pass_wait_s / q.p.period_s)))
+    assert late.action.action == "pass"
+    pressed, _ = coordinator_view("defender-ahead-pass-wide")  # defender 0.8 m from the ball
+    chosen = Qcbr().decide(pressed)
+    assert chosen.case == "defender-ahead-pass-wide" and chosen.action.action == "pass"
+    assert chosen.action.x_m is not None and chosen.action.y_m is not None

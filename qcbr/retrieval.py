@@ -26,6 +26,7 @@ groups whose CostQ alone exceeds the threshold are never read, and the scan stop
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from functools import lru_cache
 from itertools import combinations, permutations
 from typing import Optional
@@ -48,8 +49,10 @@ DEFAULT_TOP = 5
 REACTIVE_ID = "reactive"
 #: A query scores teammate groups in batches of at least this many rows (fewer numpy calls),
 #: and blocks of at most ONE_PASS_MAX_ROWS rows in one pass. Both chosen by measurement.
-BATCH_MIN_ROWS = 256
-ONE_PASS_MAX_ROWS = 4096
+BATCH_MIN_ROWS = 64
+ONE_PASS_MAX_ROWS = 1024
+#: How many teammate-label combinations a retriever keeps the visit order of.
+SCHEDULE_CACHE = 128
 
 
 class Ranked(msgspec.Struct, frozen=True):
@@ -163,9 +166,9 @@ class Retriever:
             return fallback(problem)
         plan = self._plans[problem.shape]
         li = LABEL_INDEX
-        group_cost = plan.group_costs([li[t] for t in problem.teammates])
+        batches = plan.schedule(tuple(li[t] for t in problem.teammates))
         tables = plan.tables(li[problem.ball], [li[o] for o in problem.opponents])
-        ranked = _rank(block, group_cost, tables, plan.limit, max(self.top, 1))
+        ranked = _rank(block, batches, tables, plan.limit, max(self.top, 1))
         if not ranked:
             return fallback(problem)
         cases = self.casebase.cases
@@ -197,6 +200,45 @@ class _Plan:
         else:
             self.shares = _shares(list(range(block.opponents)), [len(s) for s in opp_slots])
         self.has_ball = [0 in unit for unit in block.units]
+        # The visit order depends only on the teammates' labels, which change slowly between the
+        # retrievals of a robot: keep the last few.
+        self.schedule = lru_cache(maxsize=SCHEDULE_CACHE)(self._schedule)
+
+    def _schedule(self, mates: tuple[int, ...]) -> list["_Batch"]:
+        """The batches of rows to score, in increasing CostQ, for problem teammates ``mates``.
+
+        Groups costlier than the limit are left out (DistQ >= CostQ); a batch holds whole CostQ
+        levels and at least BATCH_MIN_ROWS rows; a small block is one batch.
+        """
+        block = self.block
+        group_cost = self.group_costs(list(mates))
+        start = block.group_start
+        if block.size <= ONE_PASS_MAX_ROWS:
+            cost = np.repeat(group_cost, start[1:] - start[:-1])
+            return [_Batch(slice(0, block.size), cost, None, None,
+                           cost.astype(np.int64) << 40 | block.order)]
+        by_cost = np.argsort(group_cost, kind="stable")
+        by_cost = by_cost[: int(np.searchsorted(group_cost[by_cost], self.limit, side="right"))]
+        if len(by_cost) == 0:
+            return []
+        costs = group_cost[by_cost]
+        starts = start[by_cost]
+        sizes = start[by_cost + 1] - starts
+        level_ends = np.append(np.flatnonzero(costs[1:] != costs[:-1]) + 1, len(costs)).tolist()
+        batches = []
+        begin = 0
+        for end in level_ends:
+            rows = int(sizes[begin:end].sum())
+            if rows >= BATCH_MIN_ROWS or end == level_ends[-1]:
+                if end - begin == 1:
+                    first = int(starts[begin])
+                    batches.append(_Batch(slice(first, first + rows), costs[begin], None, None,
+                                          None))
+                else:
+                    batches.append(_Batch(None, costs[begin:end], starts[begin:end],
+                                          sizes[begin:end], None))
+                begin = end
+        return batches
 
     def group_costs(self, mates: list[int]) -> np.ndarray:
         """CostQ of every teammate group (``uint8``)."""
@@ -256,66 +298,48 @@ def _shares(objects: list[int], capacities: list[int]) -> list[list[tuple[int, .
     return out
 
 
-def _rank(block: ShapeBlock, group_cost: np.ndarray, tables, limit: int,
-          need: int) -> list[tuple[int, int, int]]:
-    """The best ``need`` (dist, case index, cost), visiting teammate groups by increasing CostQ.
+@dataclass(frozen=True)
+class _Batch:
+    """Rows scored together: a contiguous ``rows`` slice with ``cost`` (one CostQ, or one per
+    row), or several groups given by ``starts``/``lengths`` with one ``cost`` per group.
+    ``base``, when present, is ``cost << 40 | case index`` per row, ready for the ranking keys."""
 
-    DistQ >= CostQ, so groups costlier than the limit are never read, and the visit stops once the
-    cheaper groups have given ``need`` candidates. Groups are scored in batches of whole CostQ
-    levels holding at least :data:`BATCH_MIN_ROWS` rows, to keep the numpy calls few.
-    """
-    if block.size <= ONE_PASS_MAX_ROWS:
-        return _rank_all(block, group_cost, tables, limit, need)
-    by_cost = np.argsort(group_cost, kind="stable")
-    by_cost = by_cost[: int(np.searchsorted(group_cost[by_cost], limit, side="right"))]
-    if len(by_cost) == 0:
-        return []
-    costs = group_cost[by_cost]
-    starts = block.group_start[by_cost]
-    sizes = block.group_start[by_cost + 1] - starts
-    rows_upto = np.cumsum(sizes)
-    level_ends = np.append(np.flatnonzero(costs[1:] != costs[:-1]) + 1, len(costs))
-    level_rows = rows_upto[level_ends - 1]
+    rows: Optional[slice]
+    cost: object
+    starts: Optional[np.ndarray]
+    lengths: Optional[np.ndarray]
+    base: Optional[np.ndarray]
+
+    def materialise(self) -> tuple[object, object]:
+        """``(rows, cost)`` ready to index the block's arrays."""
+        if self.rows is not None:
+            return self.rows, self.cost
+        offsets = np.repeat(self.starts - (np.cumsum(self.lengths) - self.lengths), self.lengths)
+        offsets += np.arange(len(offsets))
+        return offsets, np.repeat(self.cost, self.lengths)
+
+
+def _rank(block: ShapeBlock, batches: list[_Batch], tables, limit: int,
+          need: int) -> list[tuple[int, int, int]]:
+    """The best ``need`` (dist, case index, cost), scoring the batches in order until found."""
     ranked: list[tuple[int, int, int]] = []
-    begin, rows_before = 0, 0
-    while begin < len(costs) and len(ranked) < need:
-        k = min(int(np.searchsorted(level_rows, rows_before + BATCH_MIN_ROWS)), len(level_ends) - 1)
-        end = int(level_ends[k])
-        lengths = sizes[begin:end]
-        total = int(level_rows[k]) - rows_before
-        if end - begin == 1:  # one group: its rows are contiguous
-            first = int(starts[begin])
-            rows = slice(first, first + total)
-            cost = costs[begin]
-        else:
-            rows = np.repeat(starts[begin:end] - (rows_upto[begin:end] - lengths - rows_before),
-                             lengths)
-            rows += np.arange(total)
-            cost = np.repeat(costs[begin:end], lengths)
-        begin, rows_before = end, rows_before + total
+    for batch in batches:
+        rows, cost = batch.materialise()
         dist = _rest_distance(block, tables, rows)
         dist += cost
-        ok = np.flatnonzero(dist <= limit)
+        ok = (dist <= limit).nonzero()[0]
         if len(ok) == 0:
             continue
-        high = (int(cost) << 40) if np.ndim(cost) == 0 else cost[ok].astype(np.int64) << 40
-        keys = high | dist[ok].astype(np.int64) << 32 | block.order[rows][ok]
+        if batch.base is not None:
+            keys = batch.base[ok] | dist[ok].astype(np.int64) << 32
+        else:
+            high = (int(cost) << 40) if np.ndim(cost) == 0 else cost[ok].astype(np.int64) << 40
+            keys = high | dist[ok].astype(np.int64) << 32 | block.order[rows][ok]
         ranked.extend((int(k >> 32) & 0xFF, int(k & 0xFFFFFFFF), int(k >> 40))
                       for k in _smallest(keys, need - len(ranked)))
+        if len(ranked) >= need:
+            break
     return ranked
-
-
-def _rank_all(block: ShapeBlock, group_cost: np.ndarray, tables, limit: int,
-              need: int) -> list[tuple[int, int, int]]:
-    """Like :func:`_rank`, scoring every row of a small block in one pass (fewest numpy calls)."""
-    cost = np.repeat(group_cost, block.group_start[1:] - block.group_start[:-1])
-    dist = _rest_distance(block, tables, slice(None))
-    dist += cost
-    ok = np.flatnonzero(dist <= limit)
-    if len(ok) == 0:
-        return []
-    keys = cost[ok].astype(np.int64) << 40 | dist[ok].astype(np.int64) << 32 | block.order[ok]
-    return [(int(k >> 32) & 0xFF, int(k & 0xFFFFFFFF), int(k >> 40)) for k in _smallest(keys, need)]
 
 
 def _smallest(keys: np.ndarray, k: int) -> list[int]:

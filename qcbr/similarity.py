@@ -70,15 +70,30 @@ def match_kind(
     Both sequences must have the same length.
     """
     d = _distance_lists()
-    p = [LABEL_INDEX[x] for x in problem_labels]
-    c = [LABEL_INDEX[x] for x in case_labels]
+    li = LABEL_INDEX
+    k = len(case_labels)
+    # Fast paths for the common sizes (this runs on every retrieval); same result as the loop.
+    if k == 0:
+        return 0, ()
+    if k == 1:
+        return d[li[problem_labels[0]]][li[case_labels[0]]], (0,)
+    if k == 2:
+        p0, p1 = li[problem_labels[0]], li[problem_labels[1]]
+        c0, c1 = li[case_labels[0]], li[case_labels[1]]
+        straight = d[p0][c0] + d[p1][c1]
+        if matching == "fixed":
+            return straight, (0, 1)
+        crossed = d[p1][c0] + d[p0][c1]
+        return (crossed, (1, 0)) if crossed < straight else (straight, (0, 1))
+    p = [li[x] for x in problem_labels]
+    c = [li[x] for x in case_labels]
     identity = tuple(range(len(c)))
     candidates = (identity,) if matching == "fixed" else permutations(identity)
     best: tuple[int, tuple[int, ...]] | None = None
     for perm in candidates:
-        total = sum(d[p[perm[s]]][c[s]] for s in range(len(c)))
+        total = sum(d[p[perm[s]]][c[s]] for s in identity)
         if best is None or total < best[0]:
-            best = (total, tuple(perm))
+            best = (total, perm)
     assert best is not None
     return best
 

@@ -24,6 +24,8 @@ test: install
 bench: install
 	$(VENV)/bin/qcbr bench retrieval --json
 	$(VENV)/bin/qcbr bench composition --json
+	$(VENV)/bin/cross bench transport --json
+	$(PY) -m sim_bridge bench --json
 
 clean:
 	rm -rf $(VENV) .pytest_cache

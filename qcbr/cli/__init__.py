@@ -13,7 +13,7 @@ import sys
 from qcbr.errors import QcbrError
 
 # Subcommand modules, in the order ``qcbr --help`` lists them.
-COMMANDS = ("relation", "cnd", "casebase", "retrieve", "compose", "reuse", "bench", "demo")  # the other engineers append theirs: casebase, retrieve, compose, reuse, bench, demo
+COMMANDS = ("relation", "cnd", "casebase", "retrieve", "compose", "reuse", "bench", "demo")
 
 
 def build_parser() -> argparse.ArgumentParser:

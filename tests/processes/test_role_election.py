@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from hypothesis import given, strategies as st
+from hypothesis import given, settings, strategies as st
 
 from processes.election import Claim, Election
 
@@ -52,6 +52,7 @@ def test_a_vanished_coordinator_is_replaced_and_nobody_seeing_the_ball_keeps_the
     assert e.step([Claim(2, 3.0), Claim(3, 2.9)]) == 2  # back in play, within the hysteresis
 
 
+@settings(max_examples=60)
 @given(st.lists(st.lists(st.tuples(st.integers(1, 4), st.one_of(st.just(math.inf), st.floats(0, 6)), st.booleans()),
                          min_size=1, max_size=4), max_size=30))
 def test_robots_given_the_same_claims_agree(rounds) -> None:

@@ -54,12 +54,13 @@ class Qcbr(CasePlayer):
                                  cost=float(found.cost or 0))
         if found.fallback:
             return fallback_play(s, found.case_id, [m.robot for m, _ in mates]), record
-        own = (s.pose.x_m, s.pose.y_m, s.pose.theta_rad)  # placing teammates needed the pose
+        # Placing teammates needed the pose, so there is one whenever there are executors.
+        own = None if s.pose is None else (s.pose.x_m, s.pose.y_m, s.pose.theta_rad)
         views = [ExecutorView(executor_bearing_rad=math.atan2(p[1], p[0]),
                               executor_distance_m=max(math.hypot(*p), 1e-3),
                               coordinator_bearing_rad=_bearing_from(pose_of(m), own)) for m, p in mates]
         reused = reuse(found.case, views, found.assignment)
-        receivers = {"coordinator": own[:2]}
+        receivers = {} if own is None else {"coordinator": own[:2]}
         receiving: dict[tuple[float, float], int] = {}
         for plan in reused.executors:
             mate = mates[plan.teammate][0]

@@ -12,7 +12,7 @@ from cross.config import ConfigError
 from cross.messages import Action, Assignment, BallPercept, Percepts, Pose, RobotPercept, TeamState
 from processes.field import to_robot
 from processes.strategies.playbook import SITUATIONS, casebase, load_situations
-from processes.strategies.qcbr import Qcbr
+from processes.strategies.qcbr import Qcbr, QcbrParams
 from processes.strategies.situation import Situation
 from qcbr.eopra import label
 
@@ -139,3 +139,23 @@ def test_a_pass_waits_for_the_run_unless_an_opponent_closes_in_or_the_play_grows
     chosen = Qcbr().decide(pressed)
     assert chosen.case == "defender-ahead-pass-wide" and chosen.action.action == "pass"
     assert chosen.action.x_m is not None and chosen.action.y_m is not None
+
+
+def test_a_lone_coordinator_without_a_pose_plays_a_case_of_its_own_shape(tmp_path) -> None:
+    solo = tmp_path / "solo.toml"
+    solo.write_text("""
+[[situation]]
+id = "solo-shot"
+ball = [3.0, 0.0]
+coordinator = [2.6, 0.0, 0.0]
+teammates = []
+opponents = []
+coordinator_actions = [{ action = "kick", target = "goal" }]
+teammate_targets = []
+teammate_actions = []
+""")
+    s = Situation(team="blue", robot=1, tick=0, playing=True, coordinator=1,
+                  percepts=Percepts(ball=BallPercept(x_m=0.4, y_m=0.0)))
+    chosen = Qcbr(QcbrParams(situations=str(solo))).decide(s)
+    assert (chosen.case, chosen.retrieval.sim) == ("solo-shot", 1.0)
+    assert chosen.action == Action(action="kick", target="goal") and chosen.assignments == []

@@ -31,6 +31,7 @@ class TrialRecord(msgspec.Struct, kw_only=True, omit_defaults=True):
     vision_noise: float = 1.0
     casebase_size: int = 0
     single_process: bool = False
+    deadline_misses: int = 0  # lockstep ticks stepped without every command (the bridge's count)
     retrievals: list[Retrieval] = []
 
 

@@ -1,0 +1,5 @@
+"""``python -m sim_bridge.experiment``: the same as ``cross experiment``."""
+
+from sim_bridge.experiment.cli import main
+
+raise SystemExit(main())

@@ -1,0 +1,144 @@
+"""``cross experiment``: run the strategy comparison on the distributed stack and report it.
+
+Registered with the ``cross`` CLI through the entry-point group ``cross.commands``
+(:func:`register`), and runnable as ``python -m sim_bridge.experiment`` with the same options.
+A bad option prints one ``error:`` line and exits with code 2; Ctrl-C stops the running launch,
+keeps every finished trial and still writes the report of what is in (exit code 130).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Sequence
+
+from cross.compose import ComposeError, load
+from cross.config import ConfigError
+from cross.shutdown import Shutdown
+from sim_bridge.experiment import report
+from sim_bridge.experiment.results import TrialRecord, load_records
+from sim_bridge.experiment.run import Plan, Runner, done
+from sim_bridge.scenario import ScenarioError, load_scenario
+
+STRATEGIES = ("qcbr", "metric", "reactive")
+DEFAULT_COMPOSE = Path("compose/match.toml")
+
+
+def _list(kind: type, what: str):
+    def parse(text: str) -> list:
+        try:
+            values = [kind(part) for part in text.split(",") if part.strip()]
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a comma-separated list of {what}, got {text!r}") from None
+        if not values:
+            raise argparse.ArgumentTypeError(f"expected at least one of {what}")
+        return values
+    return parse
+
+
+def _positive(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number of at least 1, got {text!r}")
+    return value
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--trials", type=_positive, default=10, help="trials per cell (default 10)")
+    p.add_argument("--scenarios", type=_list(str, "scenario names or files"), default=["midfield", "wing"],
+                   help="comma-separated (default midfield,wing)")
+    p.add_argument("--strategies", type=_list(str, "strategies"), default=list(STRATEGIES),
+                   help="comma-separated, of qcbr,metric,reactive (default all three)")
+    p.add_argument("--vision-noise", type=_list(float, "numbers"), default=[1.0],
+                   help="comma-separated vision noise scales, e.g. 0.5,1,2 (default 1)")
+    p.add_argument("--casebase-size", type=_list(int, "whole numbers"), default=[0],
+                   help="comma-separated minimum case counts; the playbook's cases plus seeded "
+                        "distractors (default 0: the playbook as shipped)")
+    p.add_argument("--seed", type=int, default=1, help="the seed every strategy shares (default 1)")
+    p.add_argument("--out", type=Path, default=Path("results"), help="output folder (default results/)")
+    p.add_argument("--compose", type=Path, default=DEFAULT_COMPOSE,
+                   help=f"the match's compose file (default {DEFAULT_COMPOSE})")
+    p.add_argument("--single-process", action="store_true",
+                   help="all roles of a launch in one process (recorded in every trial and the report)")
+    p.add_argument("--no-plots", action="store_true", help="skip the plots and replay pictures")
+
+
+def register(subparsers) -> None:
+    """The ``cross.commands`` entry point: adds ``cross experiment``."""
+    p = subparsers.add_parser("experiment", help="compare qcbr, metric and reactive on the full stack")
+    add_arguments(p)
+    p.set_defaults(run=run)
+
+
+def plan_of(args: argparse.Namespace) -> Plan:
+    """The plan the options describe; raises ConfigError (one line) for a bad value."""
+    unknown = [s for s in args.strategies if s not in STRATEGIES]
+    if unknown:
+        raise ConfigError(f"--strategies: unknown {', '.join(unknown)}; expected some of {','.join(STRATEGIES)}")
+    if any(n < 0 for n in args.vision_noise):
+        raise ConfigError(f"--vision-noise: expected numbers >= 0, got {args.vision_noise}")
+    if any(n < 0 for n in args.casebase_size):
+        raise ConfigError(f"--casebase-size: expected whole numbers >= 0, got {args.casebase_size}")
+    for name in args.scenarios:
+        load_scenario(name)
+    if not args.compose.is_file():
+        raise ConfigError(f"--compose {args.compose}: no such file")
+    load(args.compose)
+    if args.out.exists() and not args.out.is_dir():
+        raise ConfigError(f"--out {args.out}: exists and is not a folder")
+    return Plan(compose=args.compose.resolve(), out=args.out.resolve(), scenarios=list(dict.fromkeys(args.scenarios)),
+                strategies=list(dict.fromkeys(args.strategies)), trials=args.trials, seed=args.seed,
+                vision_noises=list(dict.fromkeys(args.vision_noise)),
+                casebase_sizes=list(dict.fromkeys(args.casebase_size)), single_process=args.single_process)
+
+
+def run(args: argparse.Namespace) -> int:
+    """``cross experiment``; returns the exit code."""
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    try:
+        plan = plan_of(args)
+    except (ConfigError, ComposeError, ScenarioError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    shutdown = Shutdown().install()
+    console = Console(stderr=True)
+    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                  console=console) as progress:
+        task = progress.add_task("starting", total=None)
+
+        def on_trial(record: TrialRecord) -> None:
+            progress.advance(task)
+
+        def on_cell(cell) -> None:
+            progress.update(task, description=cell.label())
+
+        try:
+            runner = Runner(plan, shutdown, on_trial=on_trial, on_cell=on_cell, errors=console.file)
+        except ConfigError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+        progress.update(task, total=runner.planned(),
+                        completed=sum(done(runner.log, c, plan) for c in runner.grid))
+        runner.run()
+    summary = report.summarise(load_records(plan.out))
+    report.write(summary, plan.out)
+    report.print_table(summary)
+    if not args.no_plots:
+        from sim_bridge.experiment import plots
+
+        for line in plots.draw_all(summary, plan.out):
+            console.print(line)
+    return 130 if shutdown else 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    top = argparse.ArgumentParser(prog="python -m sim_bridge.experiment",
+                                  description="Compare qcbr, metric and reactive on the full stack.")
+    add_arguments(top)
+    return run(top.parse_args(argv))

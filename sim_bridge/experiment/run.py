@@ -1,0 +1,277 @@
+"""The experiment runner: every trial on the Zenoh-distributed stack, launched through the manager.
+
+An experiment is a grid of *cells* (scenario × vision noise × case-base size × strategy) and the
+same trials ``0 .. trials-1`` of the same seed in every cell, so the strategies meet the same
+perturbed starts and the same sensor noise draws (paired). A cell's missing trials run in one
+``cross launch`` of the compose file (lockstep, or ``--single-process``), whose forwarded bridge
+result lines are read from the manager's stdout. Meanwhile the runner's own zenoh session hears
+every intent and the referee (:mod:`sim_bridge.experiment.retrievals`), so each trial's record
+carries the retrievals made in it, timed inside the running decision processes.
+
+Each record is appended to ``OUT/trials.jsonl`` (fsynced) as its trial ends; a rerun skips the
+trials already there, and a trial whose launch died before its result line is run again, never
+counted twice (:class:`~sim_bridge.experiment.results.TrialLog`). SIGINT/SIGTERM stop the launch
+cleanly and keep what was written. The launch is told the runner is its parent
+(``CROSS_MANAGER_PID``), so it stops by itself if the runner is killed.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import queue
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass
+from itertools import product
+from pathlib import Path
+from typing import Callable, Iterator
+
+import msgspec
+
+from cross.config import SessionConfig
+from cross.session import open_session
+from cross.shutdown import Shutdown
+from sim_bridge.experiment.casebase import shipped_size, write_situations
+from sim_bridge.experiment.results import TrialLog, TrialRecord, trial_key
+from sim_bridge.experiment.retrievals import RetrievalLedger
+
+CASE_STRATEGIES = ("qcbr", "metric")
+# A result line waits this long for the retrievals of its last ticks still in flight over zenoh.
+SETTLE_S = 0.5
+STOP_WAIT_S = 20.0  # a stopped launch gets this long to leave cleanly before it is killed
+
+
+class Plan(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
+    """What to run. ``casebase_sizes`` are minimum case counts (0: the playbook as shipped)."""
+
+    compose: Path
+    out: Path
+    scenarios: list[str]
+    strategies: list[str]
+    trials: int
+    seed: int = 1
+    vision_noises: list[float] = msgspec.field(default_factory=lambda: [1.0])
+    casebase_sizes: list[int] = msgspec.field(default_factory=lambda: [0])
+    single_process: bool = False
+    startup_s: float = 180.0  # a launch's allowance for start-up, beyond its trials' time
+    trial_s: float = 300.0  # and per trial, before it is stopped and its trials run again
+    attempts: int = 2  # passes over the grid, so trials of a failed launch get another go
+
+
+@dataclass(frozen=True)
+class Cell:
+    scenario: str
+    strategy: str
+    vision_noise: float
+    casebase_size: int  # the exact number of cases
+    situations: Path | None  # the situations file, or None for the shipped playbook
+
+    def label(self) -> str:
+        return (f"{self.scenario} {self.strategy} noise={self.vision_noise:g} "
+                f"cases={self.casebase_size}")
+
+
+def cells(plan: Plan) -> list[Cell]:
+    """The grid, strategies innermost so paired cells run close together. The reactive agent
+    uses no case base: it runs at the smallest case-base size only."""
+    bases = []
+    for size in sorted(set(plan.casebase_sizes)):
+        if size <= shipped_size():
+            bases.append((shipped_size(), None))
+        else:
+            path, exact = write_situations(plan.out / "casebases", size, plan.seed)
+            bases.append((exact, path))
+    bases = list(dict.fromkeys(bases))
+    out = []
+    for scenario, noise, (i, (size, path)), strategy in product(
+            plan.scenarios, plan.vision_noises, enumerate(bases), plan.strategies):
+        if strategy not in CASE_STRATEGIES and i > 0:
+            continue
+        out.append(Cell(scenario, strategy, noise, size, path if strategy in CASE_STRATEGIES else None))
+    return out
+
+
+def missing_runs(log: TrialLog, cell: Cell, plan: Plan) -> list[range]:
+    """The cell's trials not yet in the log, as contiguous ranges (one launch each)."""
+    todo = [t for t in range(plan.trials)
+            if (cell.scenario, cell.strategy, cell.vision_noise, cell.casebase_size, plan.seed, t) not in log]
+    runs: list[range] = []
+    for t in todo:
+        if runs and runs[-1].stop == t:
+            runs[-1] = range(runs[-1].start, t + 1)
+        else:
+            runs.append(range(t, t + 1))
+    return runs
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def launch_command(plan: Plan, cell: Cell, trials: range, hub_port: int, runner_endpoint: str,
+                   record_dir: Path | None) -> list[str]:
+    """The ``cross launch`` of ``trials`` of ``cell``."""
+    sets = [
+        f"sim.scenario={cell.scenario}", f"sim.seed={plan.seed}", f"sim.first_trial={trials.start}",
+        f"trials={len(trials)}", f"sim.vision_noise={cell.vision_noise!r}",
+        f"blue.strategy={cell.strategy}",
+        f'zenoh.listen=["tcp/127.0.0.1:{hub_port}"]', f'zenoh.connect=["{runner_endpoint}"]',
+        f"run.folder={json.dumps(str(plan.out / 'runs'))}",
+    ]
+    if cell.situations is not None:
+        sets.append(f"blue.strategy_params={{situations = {json.dumps(str(cell.situations))}}}")
+    if record_dir is not None:
+        sets.append(f"sim.record_dir={json.dumps(str(record_dir))}")
+    command = [sys.executable, "-m", "cross.cli", "launch", str(plan.compose)]
+    for item in sets:
+        command += ["--set", item]
+    return command + (["--single-process"] if plan.single_process else [])
+
+
+def _lines(stream, inbox: "queue.SimpleQueue[str | None]") -> None:
+    for line in stream:
+        inbox.put(line)
+    inbox.put(None)
+
+
+def result_of(line: str, cell: Cell, seed: int) -> dict | None:
+    """The bridge result in a line of the launch's stdout, if it is one of this cell's."""
+    try:
+        doc = json.loads(line)
+    except ValueError:
+        return None
+    if not isinstance(doc, dict) or not {"trial", "outcome", "t_outcome_s"} <= doc.keys():
+        return None
+    if doc.get("scenario") != cell.scenario or doc.get("seed") != seed:
+        return None
+    return doc
+
+
+class Runner:
+    """Runs a :class:`Plan` into its output folder; ``on_trial(record)`` after each append."""
+
+    def __init__(self, plan: Plan, shutdown: Shutdown, on_trial: Callable[[TrialRecord], None] = lambda r: None,
+                 on_cell: Callable[[Cell], None] = lambda c: None, errors=sys.stderr) -> None:
+        self.plan = plan
+        self.shutdown = shutdown
+        self.on_trial = on_trial
+        self.on_cell = on_cell
+        self.errors = errors
+        self.log = TrialLog(plan.out)
+        self.grid = cells(plan)
+
+    def planned(self) -> int:
+        return len(self.grid) * self.plan.trials
+
+    def run(self) -> None:
+        """Every missing trial of the grid (a few passes), until done or asked to stop."""
+        port = free_port()
+        endpoint = f"tcp/127.0.0.1:{port}"
+        config = SessionConfig(mode="peer", listen=[endpoint], connect=[])
+        with open_session(config) as session:
+            for _ in range(self.plan.attempts):
+                for cell in self.grid:
+                    for trials, record in self._launches(cell):
+                        if self.shutdown:
+                            return
+                        self.on_cell(cell)
+                        self._launch(session, endpoint, cell, trials, record)
+
+    def _launches(self, cell: Cell) -> Iterator[tuple[range, Path | None]]:
+        """The cell's launches; a scenario's first cell records its first trial alone, for the
+        replay picture."""
+        first_of_scenario = next(c for c in self.grid if c.scenario == cell.scenario) == cell
+        for run in missing_runs(self.log, cell, self.plan):
+            if first_of_scenario and not any((self.plan.out / "recordings").glob(f"truth-{cell.scenario}-*")):
+                yield range(run.start, run.start + 1), self.plan.out / "recordings"
+                run = range(run.start + 1, run.stop)
+                first_of_scenario = False
+            if len(run):
+                yield run, None
+
+    def _launch(self, session, endpoint: str, cell: Cell, trials: range, record_dir: Path | None) -> None:
+        ledger = RetrievalLedger()
+        subscribers = ledger.subscribe(session)
+        command = launch_command(self.plan, cell, trials, free_port(), endpoint, record_dir)
+        env = {**os.environ, "CROSS_MANAGER_PID": str(os.getpid()), "PYTHONUNBUFFERED": "1"}
+        (self.plan.out / "runs").mkdir(parents=True, exist_ok=True)
+        deadline = time.monotonic() + self.plan.startup_s + self.plan.trial_s * len(trials)
+        with open(self.plan.out / "runs" / "launches.log", "ab") as stderr:
+            stderr.write(f"# {time.strftime('%Y-%m-%dT%H:%M:%SZ', time.gmtime())} {cell.label()} "
+                         f"trials {trials.start}..{trials.stop - 1}\n".encode())
+            stderr.flush()
+            proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=stderr, env=env, text=True)
+            lines: "queue.SimpleQueue[str | None]" = queue.SimpleQueue()
+            reader = threading.Thread(target=_lines, args=(proc.stdout, lines), daemon=True)
+            reader.start()
+            pending: list[tuple[float, dict]] = []
+            ended = False
+            try:
+                while not ended:
+                    if self.shutdown or time.monotonic() > deadline:
+                        if not self.shutdown:
+                            print(f"error: {cell.label()}: launch over its time allowance, stopped; "
+                                  f"its missing trials run again", file=self.errors)
+                        break
+                    try:
+                        line = lines.get(timeout=0.1)
+                    except queue.Empty:
+                        line = ""
+                    if line is None:
+                        ended = True
+                    elif (doc := result_of(line, cell, self.plan.seed)) is not None and doc["trial"] in trials:
+                        pending.append((time.monotonic(), doc))
+                    ledger.drain()
+                    pending = self._settle(ledger, cell, pending, flush=ended)
+            finally:
+                self._stop(proc)
+                reader.join(timeout=STOP_WAIT_S)
+                for sub in subscribers:
+                    sub.undeclare()
+        if proc.returncode not in (0, None) and not self.shutdown:
+            print(f"error: {cell.label()}: cross launch exited with status {proc.returncode} "
+                  f"(see {self.plan.out / 'runs'})", file=self.errors)
+
+    def _settle(self, ledger: RetrievalLedger, cell: Cell, pending: list[tuple[float, dict]],
+                flush: bool) -> list[tuple[float, dict]]:
+        """Write the results whose retrievals are all in; return the others."""
+        now = time.monotonic()
+        waiting = []
+        for arrived, doc in pending:
+            if flush or now - arrived >= SETTLE_S or ledger.has_started(doc["trial"] + 1):
+                self._write(cell, doc, ledger)
+            else:
+                waiting.append((arrived, doc))
+        return waiting
+
+    def _write(self, cell: Cell, doc: dict, ledger: RetrievalLedger) -> None:
+        record = TrialRecord(
+            scenario=cell.scenario, strategy=cell.strategy, seed=self.plan.seed, trial=doc["trial"],
+            outcome=doc["outcome"], t_outcome_s=doc["t_outcome_s"], vision_noise=cell.vision_noise,
+            casebase_size=cell.casebase_size, single_process=self.plan.single_process,
+            deadline_misses=doc.get("deadline_misses", 0), retrievals=ledger.take(doc["trial"]))
+        if self.log.append(record):
+            self.on_trial(record)
+
+    @staticmethod
+    def _stop(proc: subprocess.Popen) -> None:
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+            try:
+                proc.wait(timeout=STOP_WAIT_S)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+
+
+def done(log: TrialLog, cell: Cell, plan: Plan) -> int:
+    """How many of the cell's trials are in the log."""
+    return sum(trial_key(r)[:4] == (cell.scenario, cell.strategy, cell.vision_noise, cell.casebase_size)
+               and r.seed == plan.seed and r.trial < plan.trials for r in log)

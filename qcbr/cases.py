@@ -35,7 +35,8 @@ NAMED_TARGETS = ("ball", "goal")
 Target = Literal[OBJECT_LABELS + NAMED_TARGETS]  # type: ignore[valid-type]
 
 #: Who can receive a pass: the coordinator or a teammate by its 1-based place in problem.teammates.
-Receiver = Literal[("coordinator",) + tuple(f"teammate{i}" for i in range(1, MAX_PER_KIND + 1))]  # type: ignore[valid-type]
+RECEIVERS = ("coordinator",) + tuple(f"teammate{i}" for i in range(1, MAX_PER_KIND + 1))
+Receiver = Literal[RECEIVERS]  # type: ignore[valid-type]
 
 Point = tuple[float, float]
 OrientedPoint = tuple[float, float, float]
@@ -91,7 +92,9 @@ class SearchBall(_Action, tag="search_ball"):
 
 
 Action = Union[WalkTo, Kick, Pass, Dribble, Turn, Wait, SearchBall]
-ACTION_NAMES: tuple[str, ...] = tuple(t.__struct_config__.tag for t in Action.__args__)  # type: ignore[attr-defined]
+ACTION_NAMES: tuple[str, ...] = tuple(
+    t.__struct_config__.tag for t in Action.__args__  # type: ignore[attr-defined]
+)
 
 
 class Problem(msgspec.Struct, frozen=True, forbid_unknown_fields=True):

@@ -3,8 +3,8 @@
 A scene is drawn on the 9 x 6 m field: the coordinator anywhere (heading uniform), the ball within
 :data:`BALL_RANGE_M` of it (it is the coordinator because it is closest to the ball), teammates and
 opponents within :data:`OBJECT_RANGE_M`. Its qualitative problem is computed from the geometry with
-the classifiers of :mod:`qcbr.eopra` (as :func:`~qcbr.eopra.label` does), so the qualitative and metric descriptions of a case always agree and the
-two retrievals compare on the same data. Every draw comes from the ``numpy.random.Generator`` given.
+the classifiers of :mod:`qcbr.eopra` (as :func:`~qcbr.eopra.label` does), so the qualitative and
+metric descriptions of a case always agree and the two retrievals compare on the same data. Every draw comes from the ``numpy.random.Generator`` given.
 """
 
 from __future__ import annotations

@@ -5,7 +5,8 @@ Within a shape block, rows are sorted (stably) by the teammates' labels, because
 ranking key of Algorithm 1, depends on the teammates alone: a query can then score whole *teammate
 groups* at once and visit cases in increasing CostQ. The other objects (the ball, then the
 opponents) are fused into one code per *unit* of slots, ``code = ((l0 * 49) + l1) * 49 + l2`` with
-``l`` the label indices, so a query scores a unit with one lookup in a table it builds per query.
+``l`` the label indices, so a query scores a unit with one lookup in a table of distances for its
+own labels (a row of a precomputed pair table, or such a row combined with the ball's).
 Large blocks (at least :data:`FUSE3_MIN_ROWS` rows) fuse three slots (a 49**3 table per query,
 worth it when it saves a lookup on that many rows); smaller ones keep the ball alone and pair the
 opponents (tables of 49 and 49**2).

@@ -20,7 +20,8 @@ How it is fast (see :mod:`qcbr.packing`): for a query, the teammate groups of th
 CostQ in one vectorised step; groups are then visited in increasing CostQ, and only their rows are
 scored, by one lookup per unit in a table of distances built for this query. DistQ >= CostQ, so
 groups whose CostQ alone exceeds the threshold are never read, and the scan stops as soon as
-``top`` candidates are ranked.
+``top`` candidates are ranked. The visit order depends on the problem's teammates only, so a
+retriever keeps it for the last :data:`SCHEDULE_CACHE` teammate-label combinations.
 """
 
 from __future__ import annotations

@@ -70,7 +70,8 @@ def run(args: argparse.Namespace) -> int:
     say("2. A generated case base of 2000 cases (1 teammate, the ball, 2 opponents), three queries")
     for problem, _ in random_scenes(3, np.random.default_rng([args.seed, 1])):
         r = retriever.retrieve(problem)
-        seen = f"ball {problem.ball}, teammate {problem.teammates[0]}, opponents {', '.join(problem.opponents)}"
+        seen = (f"ball {problem.ball}, teammate {problem.teammates[0]}, "
+                f"opponents {', '.join(problem.opponents)}")
         if r.fallback:
             say(f"   {seen}: no case above the threshold -> reactive case")
         else:

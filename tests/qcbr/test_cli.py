@@ -50,7 +50,8 @@ def test_retrieve_contract(fig6_files):
     cb, problem = fig6_files
     out = qcbr_json("retrieve", "--casebase", cb, "--problem", problem)
     assert {"case", "fallback", "sim", "dist", "cost", "assignment", "ranking"} <= set(out)
-    assert (out["case"], out["fallback"], out["sim"], out["dist"], out["cost"]) == ("case2", False, 1.0, 0, 0)
+    scores = (out["case"], out["fallback"], out["sim"], out["dist"], out["cost"])
+    assert scores == ("case2", False, 1.0, 0, 0)
     assert out["assignment"] == {"teammates": [0], "opponents": [0, 1]}
     assert [r["id"] for r in out["ranking"]] == ["case2", "case3", "case1"]
     out = qcbr_json("retrieve", "--casebase", cb, "--problem", problem, "--threshold", "1",

@@ -1,6 +1,8 @@
 """The experiment report: per scenario and strategy, goal rate with its 95 % Wilson interval,
 outcome counts, censored median time to goal, retrieval time per decision and the
-metric-to-qualitative retrieval speed ratio; written as ``report.md`` and ``report.json``."""
+metric-to-qualitative retrieval speed ratio; paired comparisons of the strategies on the same
+trials (exact McNemar), the noise study and the case-base-size study when the grid has them;
+written as ``report.md`` and ``report.json`` and printed as tables."""
 
 from __future__ import annotations
 
@@ -10,9 +12,10 @@ from pathlib import Path
 from typing import Iterable
 
 from sim_bridge.experiment.results import TrialRecord
-from sim_bridge.experiment.stats import censored_median, quantile, wilson_interval
+from sim_bridge.experiment.stats import censored_median, mcnemar_exact, quantile, wilson_interval
 
 OUTCOMES = ("goal", "out", "blocked", "timeout", "aborted")
+PAIRS = (("qcbr", "metric"), ("qcbr", "reactive"), ("metric", "reactive"))
 
 
 def summarise(records: Iterable[TrialRecord]) -> dict:
@@ -42,6 +45,8 @@ def summarise(records: Iterable[TrialRecord]) -> dict:
             "retrievals": len(times),
             "retrieval_us_median": quantile(times, 0.5),
             "retrieval_us_p95": quantile(times, 0.95),
+            "single_process": _mode(recs),
+            "deadline_misses": sum(r.deadline_misses for r in counted),
         })
     ratios = {}
     for row in rows:
@@ -53,36 +58,116 @@ def summarise(records: Iterable[TrialRecord]) -> dict:
         if twin and twin["retrieval_us_median"]:
             key = f'{row["scenario"]}@noise={row["vision_noise"]:g},cases={row["casebase_size"]}'
             ratios[key] = twin["retrieval_us_median"] / row["retrieval_us_median"]
-    return {"rows": rows, "speed_ratio": ratios}
+    return {"rows": rows, "speed_ratio": ratios, "paired": paired(records)}
+
+
+def _mode(recs: list[TrialRecord]) -> bool | str:
+    modes = {r.single_process for r in recs}
+    return modes.pop() if len(modes) == 1 else "mixed"
+
+
+def paired(records: Iterable[TrialRecord]) -> list[dict]:
+    """For each pair of strategies and each (scenario, noise, case-base size), the trials both
+    played (same seed and trial number: the same start and noise draws), how many each alone
+    scored, and the exact McNemar p-value of the difference."""
+    goal: dict[tuple, dict[str, bool]] = defaultdict(dict)
+    for r in records:
+        if r.outcome != "aborted":
+            goal[(r.scenario, r.vision_noise, r.casebase_size, r.seed, r.trial)][r.strategy] = r.outcome == "goal"
+    # The reactive agent runs at the smallest case-base size only; it pairs with every size.
+    smallest = {}
+    for (scenario, noise, size, _, _), by in goal.items():
+        if "reactive" in by:
+            smallest[(scenario, noise)] = min(size, smallest.get((scenario, noise), size))
+    out = []
+    cells = sorted({k[:3] for k in goal})
+    for scenario, noise, size in cells:
+        for first, second in PAIRS:
+            both = only_first = only_second = pairs = 0
+            for (sc, ns, sz, seed, trial), by in goal.items():
+                if (sc, ns, sz) != (scenario, noise, size) or first not in by:
+                    continue
+                other = by.get(second)
+                if other is None and second == "reactive" and (scenario, noise) in smallest:
+                    other = goal.get((sc, ns, smallest[(scenario, noise)], seed, trial), {}).get(second)
+                if other is None:
+                    continue
+                pairs += 1
+                both += by[first] and other
+                only_first += by[first] and not other
+                only_second += other and not by[first]
+            if pairs:
+                out.append({"scenario": scenario, "vision_noise": noise, "casebase_size": size,
+                            "first": first, "second": second, "pairs": pairs, "both_scored": both,
+                            "only_first_scored": only_first, "only_second_scored": only_second,
+                            "p_value": mcnemar_exact(only_first, only_second)})
+    return out
 
 
 def _fmt(x: float | None, spec: str) -> str:
     return "–" if x is None else format(x, spec)
 
 
-def table_lines(summary: dict) -> list[list[str]]:
-    """Header and rows of the result table, as strings."""
-    head = ["scenario", "strategy", "noise", "trials", "goal rate [95% CI]",
-            "goal/out/blocked/timeout", "t goal median s", "retrieval µs median / p95"]
-    out = [head]
-    for r in summary["rows"]:
+def _rate(row: dict) -> str:
+    return f'{_fmt(row["goal_rate"], ".2f")} [{row["ci95"][0]:.2f}, {row["ci95"][1]:.2f}]'
+
+
+def tables(summary: dict) -> list[tuple[str, list[str], list[list[str]]]]:
+    """The report's tables as (title, header, rows) of strings: the results, the paired
+    comparisons, and when the grid varies them, goal rate against vision noise and retrieval
+    time against case-base size."""
+    rows = summary["rows"]
+    main = []
+    for r in rows:
         o = r["outcomes"]
-        out.append([
-            r["scenario"], r["strategy"], f'{r["vision_noise"]:g}', str(r["trials"]),
-            f'{_fmt(r["goal_rate"], ".2f")} [{r["ci95"][0]:.2f}, {r["ci95"][1]:.2f}]',
-            f'{o["goal"]}/{o["out"]}/{o["blocked"]}/{o["timeout"]}',
+        mode = {True: "single", False: "multi"}.get(r["single_process"], "mixed")
+        main.append([
+            r["scenario"], r["strategy"], f'{r["vision_noise"]:g}', str(r["casebase_size"]), mode,
+            str(r["trials"]), _rate(r), f'{o["goal"]}/{o["out"]}/{o["blocked"]}/{o["timeout"]}',
             _fmt(r["time_to_goal_median_s"], ".1f"),
-            f'{_fmt(r["retrieval_us_median"], ".1f")} / {_fmt(r["retrieval_us_p95"], ".1f")}',
+            f'{_fmt(r["retrieval_us_median"], ".0f")} / {_fmt(r["retrieval_us_p95"], ".0f")}',
+            str(r["retrievals"]),
         ])
+    out = [("Results per scenario and strategy",
+            ["scenario", "strategy", "noise", "cases", "processes", "trials", "goal rate [95% CI]",
+             "goal/out/blocked/timeout", "t goal median s", "retrieval µs median / p95", "retrievals"],
+            main)]
+    if summary["paired"]:
+        out.append(("Paired on the same trials (exact McNemar)",
+                    ["scenario", "noise", "cases", "pair", "trials", "both scored", "only first", "only second", "p"],
+                    [[p["scenario"], f'{p["vision_noise"]:g}', str(p["casebase_size"]), f'{p["first"]} vs {p["second"]}',
+                      str(p["pairs"]), str(p["both_scored"]), str(p["only_first_scored"]),
+                      str(p["only_second_scored"]), f'{p["p_value"]:.3f}'] for p in summary["paired"]]))
+    noises = sorted({r["vision_noise"] for r in rows})
+    if len(noises) > 1:
+        lines = []
+        for scenario, strategy, size in sorted({(r["scenario"], r["strategy"], r["casebase_size"]) for r in rows}):
+            at = {r["vision_noise"]: r for r in rows if (r["scenario"], r["strategy"], r["casebase_size"])
+                  == (scenario, strategy, size)}
+            lines.append([scenario, strategy, str(size)] + [_rate(at[n]) if n in at else "–" for n in noises])
+        out.append(("Goal rate [95% CI] against vision noise", ["scenario", "strategy", "cases"]
+                    + [f"noise {n:g}" for n in noises], lines))
+    sizes = sorted({r["casebase_size"] for r in rows if r["retrieval_us_median"] is not None})
+    if len(sizes) > 1:
+        lines = []
+        for scenario, strategy, noise in sorted({(r["scenario"], r["strategy"], r["vision_noise"]) for r in rows
+                                                 if r["retrieval_us_median"] is not None}):
+            at = {r["casebase_size"]: r for r in rows
+                  if (r["scenario"], r["strategy"], r["vision_noise"]) == (scenario, strategy, noise)}
+            lines.append([scenario, strategy, f"{noise:g}"] + [
+                _fmt(at[n]["retrieval_us_median"], ".0f") if n in at else "–" for n in sizes])
+        out.append(("Retrieval µs (median) against case-base size", ["scenario", "strategy", "noise"]
+                    + [f"{n} cases" for n in sizes], lines))
     return out
 
 
 def markdown(summary: dict) -> str:
-    lines = table_lines(summary)
-    md = ["| " + " | ".join(lines[0]) + " |", "|" + "---|" * len(lines[0])]
-    md += ["| " + " | ".join(row) + " |" for row in lines[1:]]
-    if summary["speed_ratio"]:
+    md = []
+    for title, head, rows in tables(summary):
+        md += [f"### {title}", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+        md += ["| " + " | ".join(row) + " |" for row in rows]
         md.append("")
+    if summary["speed_ratio"]:
         md.append("Retrieval speed ratio, metric median / qcbr median, in the running system:")
         md += [f"- {k}: {v:.1f}×" for k, v in summary["speed_ratio"].items()]
     return "\n".join(md) + "\n"
@@ -99,11 +184,11 @@ def print_table(summary: dict) -> None:
     from rich.console import Console
     from rich.table import Table
 
-    lines = table_lines(summary)
-    table = Table(*lines[0], title="Q-CBR vs metric CBR vs reactive")
-    for row in lines[1:]:
-        table.add_row(*row)
-    console = Console()
-    console.print(table)
+    console = Console() if Console().is_terminal else Console(width=200)
+    for title, head, rows in tables(summary):
+        table = Table(*head, title=title)
+        for row in rows:
+            table.add_row(*row)
+        console.print(table)
     for k, v in summary["speed_ratio"].items():
         console.print(f"retrieval speed ratio metric/qcbr {k}: {v:.1f}x")

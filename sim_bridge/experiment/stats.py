@@ -50,3 +50,17 @@ def quantile(values: Sequence[float], q: float) -> float | None:
     lo = math.floor(pos)
     hi = min(lo + 1, len(xs) - 1)
     return xs[lo] + (xs[hi] - xs[lo]) * (pos - lo)
+
+
+def mcnemar_exact(only_first: int, only_second: int) -> float:
+    """The two-sided exact McNemar p-value of paired binary outcomes: ``only_first`` pairs where
+    only the first succeeded, ``only_second`` where only the second did (ties carry no
+    information). 1.0 when there is no discordant pair."""
+    if only_first < 0 or only_second < 0:
+        raise ValueError("pair counts must be >= 0")
+    n = only_first + only_second
+    if n == 0:
+        return 1.0
+    k = min(only_first, only_second)
+    tail = sum(math.comb(n, i) for i in range(k + 1)) / 2.0**n
+    return min(1.0, 2.0 * tail)

@@ -47,6 +47,7 @@ class Zenoh(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     multicast_scouting: bool = False
     lease_s: Annotated[float, msgspec.Meta(gt=0.1, le=60)] = 1.5
     node_listen: list[str] = msgspec.field(default_factory=lambda: [LOOPBACK_ANY_PORT])
+    node_mode: Literal["peer", "client"] = "peer"  # client: children link only to this hub
     credentials: str = ""  # a credentials folder (cross credentials make): a secure launch
     user: str = ""  # whom the manager authenticates as to another hub (default: its only team)
 
@@ -270,7 +271,11 @@ def hub_session(compose: Compose) -> SessionConfig:
         if z.mode != "client":
             users = security.users_path(z.credentials)
             secure["users"] = str(users)
-            secure["access_control"] = security.access_control(security.teams_in(users))
+            if not z.connect:
+                # The team hub applies the rules. A robot's hub, which links to the team hub,
+                # admits only its team's users on its own loopback, and the team hub judges
+                # everything it forwards (the robot's hub sees the team hub's link as nobody's).
+                secure["access_control"] = security.access_control(security.teams_in(users))
         if z.connect or z.mode == "client":
             secure["credentials"] = str(security.credential_path(z.credentials, _manager_user(compose)))
     return SessionConfig(
@@ -289,10 +294,12 @@ def _reachable(endpoint: str) -> str:
 
 def node_session(compose: Compose) -> SessionConfig:
     """The session settings the manager gives its children: peers of its hub, or clients of the
-    hub in a secure launch (each child's credential is added per process: :func:`processes`)."""
+    hub with ``node_mode = "client"`` or in a secure launch (each child's credential is added per
+    process: :func:`processes`). Clients keep a robot's own traffic on its own hub, and tell no
+    other host of loopback endpoints it could not reach."""
     z = compose.zenoh
     hub = list(z.connect) if z.mode == "client" else [_reachable(e) for e in z.listen]
-    if z.credentials:
+    if z.credentials or z.node_mode == "client":
         return SessionConfig(mode="client", listen=[], connect=hub, multicast_scouting=False, lease_s=z.lease_s)
     return SessionConfig(
         mode="peer", listen=list(z.node_listen), connect=hub, multicast_scouting=z.multicast_scouting,

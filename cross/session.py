@@ -21,6 +21,9 @@ from cross import security
 from cross.config import ConfigError, SessionConfig
 
 _KEEP_ALIVES_PER_LEASE = 4
+# A lost link is retried every quarter second at first, and at least every second: a robot whose
+# radio comes back must rejoin within a second or so (zenoh's default backs off to 4 s).
+_CONNECT_RETRY = {"period_init_ms": 250, "period_max_ms": 1000, "period_increase_factor": 2}
 _log_initialised = False
 
 
@@ -36,6 +39,7 @@ def zenoh_config(cfg: SessionConfig) -> zenoh.Config:
     conf.insert_json5("scouting/multicast/enabled", json.dumps(cfg.multicast_scouting))
     conf.insert_json5("transport/link/tx/lease", json.dumps(round(cfg.lease_s * 1000)))
     conf.insert_json5("transport/link/tx/keep_alive", json.dumps(_KEEP_ALIVES_PER_LEASE))
+    conf.insert_json5("connect/retry", json.dumps(_CONNECT_RETRY))
     if cfg.metadata:
         conf.insert_json5("metadata", json.dumps(cfg.metadata))
     auth: dict[str, str] = {}

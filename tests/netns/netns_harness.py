@@ -17,6 +17,9 @@ import os
 import signal
 import subprocess
 import sys
+from collections.abc import Callable, Iterator
+
+import pytest
 from collections.abc import Sequence
 
 PREFIX = "qcbrt"
@@ -145,3 +148,21 @@ def namespaces_of(tag: str) -> list[str]:
     """The namespaces whose name holds ``tag`` (to check that a network was torn down)."""
     return [line.split()[0] for line in _ip("netns", "list", check=False).stdout.splitlines()
             if line.split() and tag in line.split()[0]]
+
+
+@pytest.fixture
+def team_network() -> Iterator[Callable[[int], TeamNetwork]]:
+    """Makes TeamNetworks of N robot hosts (plus the simulator host), all closed at the end; skips
+    the test, saying why, where namespaces cannot be created."""
+    made: list[TeamNetwork] = []
+
+    def make(robots: int) -> TeamNetwork:
+        try:
+            made.append(TeamNetwork(robots))
+        except NetnsUnavailable as exc:
+            pytest.skip(f"network namespaces cannot be created here: {exc}")
+        return made[-1]
+
+    yield make
+    for network in made:
+        network.close()

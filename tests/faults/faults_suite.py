@@ -1,0 +1,486 @@
+"""The fault suite: faults injected into real matches (`cross launch`), each with its recovery time.
+
+    python tests/faults/faults_suite.py [--short] [--json] [--seed N] [--compose FILE]
+
+Each fault kind runs against a match of ``tests/faults/data/match.toml`` (the simulator and two
+blue robots of six role processes each, realtime) on a fresh loopback port, watched through a
+zenoh client session on the match's hub:
+
+- ``sigkill``: random roles SIGKILLed one after another (50, or 8 with ``--short``); recovery is
+  the time until the manager reports that role running again under a new pid (its first
+  heartbeat). The longest time any robot went without a command is measured over the run
+  (target: under 3 s), and the match must complete.
+- ``sigstop``: a role SIGSTOPped (hung); recovery is the time until it is killed and replaced
+  (target: 3 s), and the stopped process must be gone.
+- ``bad-input``: bursts of garbage (random bytes, NaN fields, other schemas) on the roles' input
+  keys during play; every one must be counted in the heartbeats (``messages rejected``) and no
+  role may die.
+- ``bridge-kill``: the simulator bridge SIGKILLed mid-trial; recovery is the time until a new
+  bridge publishes the clock again. The killed trial is recorded as ``aborted`` in the suite's
+  ledger and the trial's rerun is its one counted result: a trial number is counted once.
+- ``manager-kill``: the manager SIGKILLed; its roles must not linger (time until the last is
+  gone), and a new manager on the same compose file and hub takes over (recovery: the time from
+  the kill until the new manager runs every process).
+
+The table: faults injected, recovered, recovery p50/p95/max per kind, trials lost (requested
+trials without a counted result: must be 0), trials aborted and rerun, messages rejected. The
+exit code is 0 when every fault recovered within its target and no trial was lost, else 1.
+Every random choice comes from ``numpy.random.default_rng(seed)``; every wait is bounded.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import math
+import os
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import zenoh
+
+from cross import keys
+from cross.codec import Decoder, encode, encoding_of
+from cross.config import ConfigError, SessionConfig
+from cross.messages import Heartbeat, Pose, Status
+from cross.session import open_session
+
+HERE = Path(__file__).resolve().parent
+COMPOSE = HERE / "data" / "match.toml"
+ROLES = ("vision", "localization", "decision", "planning", "control", "communication")
+ROBOTS = (1, 2)
+RECOVERY_TARGET_S = {"sigkill": 3.0, "sigstop": 3.0, "bridge-kill": 10.0, "manager-kill": 30.0}
+COMMAND_GAP_TARGET_S = 3.0
+MATCH_TIMEOUT_S = 400.0
+
+
+def _free_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    try:  # a zombie is dead too
+        return Path(f"/proc/{pid}/stat").read_text().split()[2] != "Z"
+    except (FileNotFoundError, IndexError):
+        return False
+
+
+def _until(predicate: Callable[[], object], timeout_s: float, every_s: float = 0.05):
+    """The first truthy value of ``predicate`` within ``timeout_s``, else None."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if value := predicate():
+            return value
+        time.sleep(every_s)
+    return None
+
+
+@dataclass
+class Ledger:
+    """Trial results as the match reports them: each trial number counted once."""
+
+    requested: int
+    counted: dict[int, str] = field(default_factory=dict)  # trial -> outcome
+    aborted: list[int] = field(default_factory=list)
+    repeats: int = 0  # result lines for a trial already counted (a restarted bridge replaying it)
+
+    def result(self, line: dict) -> None:
+        trial = int(line["trial"])
+        if trial in self.counted:
+            self.repeats += 1
+        else:
+            self.counted[trial] = line["outcome"]
+
+    @property
+    def lost(self) -> int:
+        return sum(1 for trial in range(self.requested) if trial not in self.counted)
+
+
+class Match:
+    """One ``cross launch`` of the fault compose on a fresh hub port, watched over zenoh."""
+
+    def __init__(self, compose: Path, folder: Path, ledger: Ledger, port: int | None = None,
+                 overrides: tuple[str, ...] = ()) -> None:
+        self.port = port or _free_port()
+        self.hub = f"tcp/127.0.0.1:{self.port}"
+        self.ledger = ledger
+        self.folder = folder
+        self.stderr = open(folder / f"launch-{self.port}-{time.time_ns()}.err", "w")
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "cross.cli", "launch", str(compose), "--set", f'zenoh.listen=["{self.hub}"]',
+             "--set", f'run.folder="{folder}"', "--set", f"trials={ledger.requested}", *overrides],
+            stdout=subprocess.PIPE, stderr=self.stderr, text=True, start_new_session=True,
+        )
+        threading.Thread(target=self._read_results, daemon=True).start()
+        self._stack = contextlib.ExitStack()
+        self.session = self._join()
+        self.decoder = Decoder()
+        self.commands: dict[str, deque[float]] = {}
+        self.clock: deque[float] = deque()
+        self.beats: dict[tuple[str, int], int] = {}  # (heartbeat key, pid) -> decode errors
+        self._inbox: deque = deque()
+        # undeclared when the session closes
+        self._subscribers = [
+            self.session.declare_subscriber(
+                "cross/*/*/control/command",
+                lambda s: self._inbox.append(("command", str(s.key_expr), None, time.monotonic()))),
+            self.session.declare_subscriber(
+                keys.SIM_CLOCK, lambda s: self._inbox.append(("clock", None, None, time.monotonic()))),
+            self.session.declare_subscriber(
+                keys.HEARTBEATS,
+                lambda s: self._inbox.append(("beat", str(s.key_expr), s.payload.to_bytes(), time.monotonic()))),
+        ]
+
+    def _join(self) -> zenoh.Session:
+        deadline = time.monotonic() + 30
+        while True:
+            try:
+                return self._stack.enter_context(open_session(SessionConfig(mode="client", listen=[], connect=[self.hub])))
+            except ConfigError:
+                if time.monotonic() > deadline or self.proc.poll() is not None:
+                    raise
+                time.sleep(0.1)
+
+    def _read_results(self) -> None:
+        for line in self.proc.stdout:
+            if line.startswith("{"):
+                with contextlib.suppress(ValueError, KeyError):
+                    self.ledger.result(json.loads(line))
+
+    def drain(self) -> None:
+        """Take in what the subscribers handed off (on the caller's thread)."""
+        while self._inbox:
+            kind, key, payload, at = self._inbox.popleft()
+            if kind == "command":
+                self.commands.setdefault(key, deque()).append(at)
+            elif kind == "clock":
+                self.clock.append(at)
+            elif (beat := self.decoder.decode(key, payload, Heartbeat)) is not None:
+                self.beats[(key, beat.pid)] = beat.decode_errors
+
+    def status(self) -> dict[str, object]:
+        self.drain()
+        for reply in self.session.get(keys.manager_status_key("*"), timeout=1.0):
+            if reply.ok is not None:
+                msg = self.decoder.decode("status", reply.ok.payload.to_bytes(), Status)
+                if msg is not None and msg.pid == self.proc.pid:
+                    return {p.name: p for p in msg.processes}
+        return {}
+
+    def running(self, name: str, not_pid: int | None = None):
+        """The status of ``name`` when it runs (under another pid than ``not_pid``), else None."""
+        entry = self.status().get(name)
+        if entry is not None and entry.state == "running" and entry.pid != not_pid:
+            return entry
+        return None
+
+    def all_running(self, timeout_s: float) -> dict | None:
+        return _until(lambda: (s := self.status()) and all(p.state == "running" for p in s.values()) and s, timeout_s)
+
+    @property
+    def ended(self) -> bool:
+        return self.proc.poll() is not None
+
+    def rejected(self) -> int:
+        self.drain()
+        return sum(self.beats.values())
+
+    def longest_command_gap_s(self) -> float:
+        """The longest time a robot went without a command while the simulator played (its clock
+        ticked): a gap counts up to the last clock tick inside it, so the pauses between trials,
+        when nobody plays, do not."""
+        self.drain()
+        clock = np.array(self.clock)
+        longest = 0.0
+        for times in self.commands.values():
+            for a, b in zip(times, list(times)[1:]):
+                inside = clock[(clock > a) & (clock < b)]
+                if inside.size:
+                    longest = max(longest, float(inside[-1]) - a)
+        return longest
+
+    def wait_end(self, timeout_s: float) -> int | None:
+        try:
+            return self.proc.wait(timeout_s)
+        except subprocess.TimeoutExpired:
+            return None
+
+    def close(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)
+            if self.wait_end(20) is None:
+                os.killpg(self.proc.pid, signal.SIGKILL)
+                self.proc.wait(10)
+        self._stack.close()
+        self.stderr.close()
+
+
+@dataclass
+class Outcome:
+    kind: str
+    injected: int = 0
+    recovered: int = 0
+    recovery_s: list[float] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+
+    def row(self) -> dict:
+        times = sorted(self.recovery_s)
+        pct = (lambda q: round(float(np.percentile(times, q)), 3)) if times else (lambda q: None)
+        return {"fault": self.kind, "injected": self.injected, "recovered": self.recovered,
+                "p50_s": pct(50), "p95_s": pct(95), "max_s": round(max(times), 3) if times else None,
+                "target_s": RECOVERY_TARGET_S.get(self.kind), "notes": "; ".join(self.notes)}
+
+    @property
+    def ok(self) -> bool:
+        target = RECOVERY_TARGET_S.get(self.kind, math.inf)
+        return self.injected == self.recovered and all(t <= target for t in self.recovery_s)
+
+
+def _role_names() -> list[str]:
+    return [f"blue-{robot}-{role}" for robot in ROBOTS for role in ROLES]
+
+
+def _playing(match: Match, timeout_s: float = 120.0) -> bool:
+    """Whether the match reached play: every process runs and commands flow."""
+    if not match.all_running(timeout_s):
+        return False
+    return bool(_until(lambda: (match.drain(), len(match.commands) == len(ROBOTS))[1], timeout_s))
+
+
+def sigkill(match: Match, rng: np.random.Generator, count: int, every_s: float) -> Outcome:
+    out = Outcome("sigkill")
+    names = _role_names()
+    while out.injected < count and not match.ended:
+        name = names[int(rng.integers(len(names)))]
+        entry = match.running(name)
+        if entry is None:
+            time.sleep(0.1)
+            continue
+        os.kill(entry.pid, signal.SIGKILL)
+        killed_at = time.monotonic()
+        out.injected += 1
+        if _until(lambda: match.running(name, not_pid=entry.pid), 15, 0.02):
+            out.recovered += 1
+            out.recovery_s.append(time.monotonic() - killed_at)
+        time.sleep(max(0.0, every_s - (time.monotonic() - killed_at)))
+    return out
+
+
+def sigstop(match: Match, rng: np.random.Generator) -> Outcome:
+    out = Outcome("sigstop")
+    name = _role_names()[int(rng.integers(len(ROLES) * len(ROBOTS)))]
+    entry = _until(lambda: match.running(name), 30)
+    if entry is None:
+        out.notes.append(f"{name} never ran")
+        return out
+    os.kill(entry.pid, signal.SIGSTOP)
+    stopped_at = time.monotonic()
+    out.injected += 1
+    if _until(lambda: match.running(name, not_pid=entry.pid), 15, 0.02):
+        out.recovery_s.append(time.monotonic() - stopped_at)
+        out.recovered += 1
+    if _alive(entry.pid):
+        out.recovered -= 1
+        out.notes.append(f"stopped {name} (pid {entry.pid}) was left behind")
+        os.kill(entry.pid, signal.SIGKILL)
+    out.notes.append(f"{name}")
+    return out
+
+
+def bad_input(match: Match, rng: np.random.Generator, bursts: int) -> tuple[Outcome, int]:
+    """Garbage on every robot's input keys; returns the outcome and the payloads sent."""
+    out = Outcome("bad-input")
+    targets = [keys.sim_key("blue", r, s) for r in ROBOTS for s in ("camera", "imu", "odometry")]
+    targets += [keys.data_key("blue", r, role, topic) for r in ROBOTS
+                for role, topic in (("vision", "percepts"), ("localization", "pose"), ("decision", "intent"),
+                                    ("planning", "motion"), ("communication", "team"))]
+    nan_pose = encode(Pose(x_m=math.nan, y_m=math.inf, theta_rad=0.0))
+    before = {name: entry.pid for name, entry in match.status().items()}
+    sent = 0
+    for _ in range(bursts):
+        for key in targets:
+            if rng.random() < 0.7:
+                match.session.put(key, rng.bytes(int(rng.integers(1, 200))))
+            else:
+                match.session.put(key, nan_pose, encoding=encoding_of(Pose))
+            sent += 1
+        time.sleep(0.05)
+    out.injected = sent
+    after = match.all_running(10) or {}
+    died = sorted(n for n, pid in before.items() if n != "sim" and (n not in after or after[n].pid != pid))
+    if died:
+        out.notes.append(f"restarted during bad input: {', '.join(died)}")
+    else:
+        out.recovered = sent  # every payload refused by a role that lived on
+    return out, sent
+
+
+def bridge_kill(match: Match) -> Outcome:
+    out = Outcome("bridge-kill")
+    entry = _until(lambda: match.running("sim"), 60)
+    if entry is None or not _until(lambda: (match.drain(), match.clock)[1], 60):
+        out.notes.append("the bridge never played")
+        return out
+    time.sleep(2.0)  # well inside the trial
+    os.kill(entry.pid, signal.SIGKILL)
+    killed_at = time.monotonic()
+    out.injected += 1
+    match.ledger.aborted.append(0)
+    match.clock.clear()
+    if _until(lambda: match.running("sim", not_pid=entry.pid), 30, 0.02) and \
+            _until(lambda: (match.drain(), match.clock and match.clock[-1] > killed_at)[1], 60, 0.02):
+        out.recovered += 1
+        out.recovery_s.append(time.monotonic() - killed_at)
+    return out
+
+
+def manager_kill(compose: Path, folder: Path, ledger: Ledger, match: Match) -> tuple[Outcome, Match]:
+    out = Outcome("manager-kill")
+    status = match.all_running(120)
+    if not status:
+        out.notes.append("the match never ran")
+        return out, match
+    pids = [entry.pid for entry in status.values() if entry.pid]
+    os.kill(match.proc.pid, signal.SIGKILL)
+    killed_at = time.monotonic()
+    out.injected += 1
+    gone = _until(lambda: not any(_alive(pid) for pid in pids), 20, 0.02)
+    orphans_s = time.monotonic() - killed_at
+    if not gone:
+        out.notes.append(f"orphans left: {[pid for pid in pids if _alive(pid)]}")
+        for pid in pids:
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(pid, signal.SIGKILL)
+    else:
+        out.notes.append(f"orphans gone after {orphans_s:.2f} s")
+    match.proc.wait(10)
+    match.close()
+    successor = Match(compose, folder, ledger, port=match.port)
+    if gone and successor.all_running(120):
+        out.recovered += 1
+        out.recovery_s.append(time.monotonic() - killed_at)
+    return out, successor
+
+
+def run_suite(short: bool, seed: int, compose: Path, folder: Path) -> dict:
+    rng = np.random.default_rng(seed)
+    kills = 8 if short else 50
+    trials_per_match = 2 if short else 6  # matches long enough for the kills
+    outcomes: list[Outcome] = []
+    ledgers: list[Ledger] = []
+    gaps: list[float] = []
+    rejected = sent = 0
+    attempts = 0
+    kill_outcome = Outcome("sigkill")
+    # sigkill, sigstop and bad input in matches played to completion (more matches if one ends first)
+    while kill_outcome.injected < kills and attempts < 6:
+        attempts += 1
+        ledgers.append(Ledger(requested=trials_per_match))
+        match = Match(compose, folder, ledgers[-1])
+        try:
+            if not _playing(match):
+                kill_outcome.notes.append("a match never reached play")
+                continue
+            part = sigkill(match, rng, kills - kill_outcome.injected, every_s=1.0)
+            kill_outcome.injected += part.injected
+            kill_outcome.recovered += part.recovered
+            kill_outcome.recovery_s += part.recovery_s
+            if attempts == 1:
+                outcomes.append(sigstop(match, rng))
+                noise, sent = bad_input(match, rng, bursts=5 if short else 20)
+                outcomes.append(noise)
+            code = match.wait_end(MATCH_TIMEOUT_S)
+            gaps.append(match.longest_command_gap_s())
+            rejected += match.rejected()
+            if code != 0:
+                kill_outcome.notes.append(f"a match ended with {code}")
+        finally:
+            match.close()
+    kill_outcome.notes.append(f"{attempts} match(es), longest command gap {max(gaps, default=0):.2f} s")
+    outcomes.insert(0, kill_outcome)
+    noise = next(o for o in outcomes if o.kind == "bad-input")
+    noise.notes.append(f"{sent} sent; {rejected} refusals counted in heartbeats (a key read by n roles counts n times)")
+    if rejected < sent:
+        noise.recovered = 0
+    # the bridge killed mid-trial: aborted, rerun, counted once
+    bridge_ledger = Ledger(requested=1)
+    match = Match(compose, folder, bridge_ledger)
+    try:
+        _playing(match)
+        outcomes.append(bridge_kill(match))
+        code = match.wait_end(MATCH_TIMEOUT_S)
+        outcomes[-1].notes.append(f"match exit {code}, trials counted {len(bridge_ledger.counted)}, "
+                                  f"aborted {len(bridge_ledger.aborted)}, repeats {bridge_ledger.repeats}")
+    finally:
+        match.close()
+    # a manager killed, then replaced
+    takeover_ledger = Ledger(requested=1)
+    match = Match(compose, folder, takeover_ledger)
+    try:
+        outcome, match = manager_kill(compose, folder, takeover_ledger, match)
+        outcomes.append(outcome)
+        code = match.wait_end(MATCH_TIMEOUT_S)
+        outcome.notes.append(f"successor's match exit {code}")
+    finally:
+        match.close()
+    lost = sum(ledger.lost for ledger in [*ledgers, bridge_ledger, takeover_ledger])
+    gap = max(gaps, default=math.inf)
+    return {
+        "faults": [o.row() for o in outcomes],
+        "trials_lost": lost,
+        "trials_aborted_and_rerun": len(bridge_ledger.aborted),
+        "messages_rejected": rejected,
+        "longest_command_gap_s": round(gap, 3),
+        "ok": all(o.ok for o in outcomes) and lost == 0 and gap <= COMMAND_GAP_TARGET_S,
+    }
+
+
+def print_table(report: dict) -> None:
+    head = f"{'fault':<14}{'injected':>9}{'recovered':>10}{'p50 s':>8}{'p95 s':>8}{'max s':>8}{'target s':>9}  notes"
+    print(head)
+    print("-" * len(head))
+    for row in report["faults"]:
+        cells = [("-" if row[k] is None else f"{row[k]:.2f}") for k in ("p50_s", "p95_s", "max_s", "target_s")]
+        print(f"{row['fault']:<14}{row['injected']:>9}{row['recovered']:>10}" + "".join(f"{c:>8}" for c in cells[:3])
+              + f"{cells[3]:>9}  {row['notes']}")
+    print(f"trials lost: {report['trials_lost']} (must be 0); aborted and rerun: {report['trials_aborted_and_rerun']}; "
+          f"messages rejected: {report['messages_rejected']}; longest command gap: {report['longest_command_gap_s']} s "
+          f"(target {COMMAND_GAP_TARGET_S} s)")
+    print("PASS" if report["ok"] else "FAIL")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="faults_suite", description=__doc__.split("\n")[0])
+    parser.add_argument("--short", action="store_true", help="the shortened form of `make test`")
+    parser.add_argument("--json", action="store_true", help="print the report as one JSON line")
+    parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--compose", type=Path, default=COMPOSE)
+    args = parser.parse_args(argv)
+    with tempfile.TemporaryDirectory(prefix="qcbr-faults-") as tmp:
+        report = run_suite(args.short, args.seed, args.compose, Path(tmp))
+    if args.json:
+        print(json.dumps(report))
+    else:
+        print_table(report)
+    return 0 if report["ok"] else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,32 @@
+"""The fault suite in its shortened form (part of `make test`): every fault recovered within its
+target, no trial lost, no robot without commands for more than 3 s."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+SUITE = Path(__file__).resolve().parent / "faults_suite.py"
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(600)
+def test_the_short_fault_suite_recovers_from_every_fault_and_loses_no_trial():
+    done = subprocess.run([sys.executable, str(SUITE), "--short", "--json"], capture_output=True, text=True, timeout=580)
+    report = json.loads(done.stdout.strip().splitlines()[-1])
+    rows = {row["fault"]: row for row in report["faults"]}
+    assert set(rows) == {"sigkill", "sigstop", "bad-input", "bridge-kill", "manager-kill"}
+    for row in rows.values():
+        assert row["injected"] > 0 and row["recovered"] == row["injected"], row
+        if row["target_s"] is not None:
+            assert row["max_s"] <= row["target_s"], row
+    assert rows["sigkill"]["injected"] >= 8
+    assert report["trials_lost"] == 0
+    assert report["trials_aborted_and_rerun"] == 1
+    assert report["messages_rejected"] >= rows["bad-input"]["injected"]
+    assert report["longest_command_gap_s"] <= 3.0
+    assert report["ok"] and done.returncode == 0

@@ -151,8 +151,13 @@ class _Node:
                 self.channels[name] = Fifo(spec.capacity)
             else:
                 self.channels[name] = LatestValue()
+        # Lockstep must lose nothing (a dropped output stalls the chain until a deadline and makes
+        # the run depend on timing), so publishers block under congestion; realtime prefers the
+        # newest value and lets zenoh drop.
+        congestion = zenoh.CongestionControl.BLOCK if ctx.mode == "lockstep" else zenoh.CongestionControl.DROP
         self.publishers = {
-            name: session.declare_publisher(spec.key, encoding=encoding_of(spec.type), express=True)
+            name: session.declare_publisher(spec.key, encoding=encoding_of(spec.type), express=True,
+                                            congestion_control=congestion)
             for name, spec in role.outputs.items()
         }
         self.heartbeat = session.declare_publisher(

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import itertools
 import json
 import logging
 import queue
@@ -202,7 +203,10 @@ class TrialRunner:
         self.total_misses = 0
 
     def run(self) -> None:
-        for trial in range(self.options.first_trial, self.options.first_trial + self.options.trials):
+        """Plays ``trials`` trials, or trial after trial until stopped when ``trials`` is 0."""
+        first, count = self.options.first_trial, self.options.trials
+        trials = itertools.count(first) if count == 0 else range(first, first + count)
+        for trial in trials:
             if self.shutdown:
                 return
             self._play(trial)
@@ -392,7 +396,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m sim_bridge.bridge", description=__doc__.split("\n\n")[0])
     parser.add_argument("--scenario", help="packaged scenario name (midfield, wing) or a TOML file (required)")
     parser.add_argument("--seed", type=int, help="the seed of every random draw (default 0)")
-    parser.add_argument("--trials", type=int, help="how many trials to play (default 1)")
+    parser.add_argument("--trials", type=int, help="how many trials to play; 0 plays until interrupted (default 1)")
     parser.add_argument("--first-trial", type=int, help="number of the first trial (default 0)")
     parser.add_argument("--mode", choices=("lockstep", "realtime"), help="default lockstep")
     parser.add_argument("--absent", action="append", metavar="TEAM/ROBOT",

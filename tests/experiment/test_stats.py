@@ -44,3 +44,22 @@ def test_quantile():
     assert quantile([1.0, 2.0, 3.0, 4.0], 0.5) == 2.5
     assert quantile([5.0], 0.95) == 5.0
     assert math.isclose(quantile(list(map(float, range(101))), 0.95), 95.0)
+
+
+def test_mcnemar_exact_matches_the_binomial_tails():
+    from sim_bridge.experiment.stats import mcnemar_exact
+
+    assert mcnemar_exact(0, 0) == 1.0
+    assert mcnemar_exact(0, 5) == pytest.approx(2 / 32)
+    assert mcnemar_exact(9, 1) == pytest.approx(2 * (1 + 10) / 1024)
+    assert mcnemar_exact(3, 3) == 1.0
+    with pytest.raises(ValueError):
+        mcnemar_exact(-1, 2)
+
+
+@given(st.integers(0, 60), st.integers(0, 60))
+def test_mcnemar_is_symmetric_and_a_probability(b, c):
+    from sim_bridge.experiment.stats import mcnemar_exact
+
+    p = mcnemar_exact(b, c)
+    assert 0.0 < p <= 1.0 and p == mcnemar_exact(c, b)

@@ -1,0 +1,55 @@
+"""``cross experiment`` refuses bad options with one line and exit code 2, before launching."""
+
+import argparse
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from sim_bridge.experiment import cli
+
+MATCH = Path(__file__).parent / "data" / "match.toml"
+
+
+def run(*args: str, cwd=None) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "sim_bridge.experiment", *args], capture_output=True,
+                          text=True, timeout=60, cwd=cwd)
+
+
+@pytest.mark.parametrize("args, says", [
+    (["--strategies", "qcbr,random"], "--strategies: unknown random"),
+    (["--scenarios", "nowhere"], "nowhere"),
+    (["--vision-noise", "-1"], "--vision-noise: expected numbers >= 0"),
+    (["--compose", "missing.toml"], "--compose missing.toml: no such file"),
+])
+def test_a_bad_value_is_one_line_and_exit_2(tmp_path, args, says):
+    done = run("--compose", str(MATCH), "--out", str(tmp_path / "out"), *args)
+    assert done.returncode == 2
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ") and says in lines[0]
+    assert not (tmp_path / "out").exists()  # nothing ran, nothing written
+
+
+@pytest.mark.parametrize("args", [["--trials", "0"], ["--vision-noise", "a,b"], ["--frobnicate"]])
+def test_a_malformed_option_exits_2_naming_it(tmp_path, args):
+    done = run("--compose", str(MATCH), "--out", str(tmp_path), *args)
+    assert done.returncode == 2
+    assert done.stderr.strip().splitlines()[-1].startswith("python -m sim_bridge.experiment: error: ")
+
+
+def test_a_bad_compose_file_is_named(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[run]\nname = 3\n")
+    done = run("--compose", str(bad), "--out", str(tmp_path / "out"))
+    assert done.returncode == 2
+    assert done.stderr.startswith(f"error: {bad}") and len(done.stderr.strip().splitlines()) == 1
+
+
+def test_register_adds_the_same_command_to_cross():
+    top = argparse.ArgumentParser(prog="cross")
+    cli.register(top.add_subparsers(dest="command"))
+    args = top.parse_args(["experiment", "--trials", "3", "--strategies", "qcbr,metric",
+                           "--vision-noise", "0.5,1,2", "--single-process"])
+    assert args.run is cli.run
+    assert (args.trials, args.strategies, args.vision_noise, args.single_process) == (3, ["qcbr", "metric"], [0.5, 1.0, 2.0], True)

@@ -1,0 +1,90 @@
+"""A real small experiment on the full stack: the runner killed with SIGKILL mid-way, rerun, and
+every trial in the log exactly once, with its retrievals; the report and the replay picture."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from sim_bridge.experiment.results import TrialLog, trial_key
+
+MATCH = Path(__file__).parent / "data" / "match.toml"
+
+
+def experiment(out: Path, *extra: str) -> subprocess.Popen:
+    return subprocess.Popen(
+        [sys.executable, "-m", "sim_bridge.experiment", "--compose", str(MATCH), "--out", str(out),
+         "--scenarios", "midfield", "--strategies", "qcbr,metric", "--trials", "2", "--single-process", *extra],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def processes_naming(text: str) -> list[int]:
+    """Pids of live processes whose command line mentions ``text`` (this test's own folder)."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                cmdline = (entry / "cmdline").read_bytes().decode(errors="replace")
+                state = (entry / "stat").read_text().split()[2]
+            except OSError:
+                continue
+            if text in cmdline and state != "Z":
+                found.append(int(entry.name))
+    return found
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(900)
+def test_killed_experiment_resumes_without_losing_or_repeating_a_trial(tmp_path):
+    out = tmp_path / "out"
+    first = experiment(out, "--no-plots")
+    log = out / "trials.jsonl"
+    deadline = time.monotonic() + 400
+    while time.monotonic() < deadline and first.poll() is None:
+        if log.exists() and log.read_bytes().count(b"\n") >= 1:
+            break
+        time.sleep(0.2)
+    assert first.poll() is None, first.stderr.read()
+    first.send_signal(signal.SIGKILL)
+    first.communicate(timeout=30)
+    kept = log.read_bytes()
+    assert 1 <= kept.count(b"\n") < 4
+
+    # The launch knows the runner was its parent and stops by itself.
+    for _ in range(100):
+        if not processes_naming(str(out)):
+            break
+        time.sleep(0.2)
+    assert not processes_naming(str(out))
+
+    second = experiment(out)
+    stdout, stderr = second.communicate(timeout=800)
+    assert second.returncode == 0, stderr
+    assert log.read_bytes().startswith(kept)  # nothing written before was touched
+    records = list(TrialLog(out))
+    keys = [trial_key(r) for r in records]
+    assert len(keys) == len(set(keys)) == 4 == log.read_bytes().count(b"\n")
+    assert {(r.strategy, r.trial) for r in records} == {(s, t) for s in ("qcbr", "metric") for t in (0, 1)}
+    assert all(r.single_process and r.seed == 1 and r.outcome in ("goal", "out", "blocked", "timeout")
+               for r in records)
+    # Each trial's coordinator retrieves about once a second, timed inside the decision process.
+    for r in records:
+        assert len(r.retrievals) >= max(1, int(r.t_outcome_s) // 2)
+        assert all(x.time_us > 0 and x.case for x in r.retrievals)
+
+    report = json.loads((out / "report.json").read_text())
+    rows = {row["strategy"]: row for row in report["rows"]}
+    assert rows.keys() == {"qcbr", "metric"}
+    for row in rows.values():
+        assert row["trials"] == 2 and row["single_process"] is True
+        assert 0.0 <= row["ci95"][0] <= row["ci95"][1] <= 1.0 and row["retrieval_us_median"] > 0
+    assert "midfield@noise=1,cases=56" in report["speed_ratio"]
+    assert "| midfield | qcbr | 1 | 56 | single | 2 |" in (out / "report.md").read_text()
+    assert "Results per scenario and strategy" in stdout
+    assert (out / "replay-midfield-s1-t0.png").stat().st_size > 0
+    assert (out / "goal_rates.png").stat().st_size > 0

@@ -1,0 +1,61 @@
+"""The report's paired comparisons, noise and case-base-size studies, and processes mode."""
+
+import json
+
+import pytest
+
+from sim_bridge.experiment.report import markdown, summarise, write
+from sim_bridge.experiment.results import Retrieval, TrialRecord
+
+
+def rec(strategy, trial, goal, noise=1.0, cases=56, single=False, times=(100.0,)):
+    return TrialRecord(scenario="wing", strategy=strategy, seed=3, trial=trial,
+                       outcome="goal" if goal else "timeout", t_outcome_s=12.0 if goal else 60.0,
+                       vision_noise=noise, casebase_size=cases, single_process=single,
+                       retrievals=[Retrieval(time_us=t, case="c") for t in times])
+
+
+def test_pairs_count_each_trial_once_and_give_the_exact_p_value():
+    qcbr = [True, True, True, False, True, True]
+    metric = [False, False, True, False, False, False]
+    records = [rec("qcbr", i, g) for i, g in enumerate(qcbr)] + [rec("metric", i, g) for i, g in enumerate(metric)]
+    records.append(rec("metric", 99, True))  # no qcbr twin: not a pair
+    (pair,) = [p for p in summarise(records)["paired"] if (p["first"], p["second"]) == ("qcbr", "metric")]
+    assert (pair["pairs"], pair["both_scored"], pair["only_first_scored"], pair["only_second_scored"]) == (6, 1, 4, 0)
+    assert pair["p_value"] == pytest.approx(2 / 16)
+
+
+def test_reactive_run_once_pairs_with_every_case_base_size():
+    records = [rec("reactive", 0, False, cases=56, times=())]
+    records += [rec("qcbr", 0, True, cases=56), rec("qcbr", 0, True, cases=500)]
+    pairs = [(p["casebase_size"], p["only_first_scored"]) for p in summarise(records)["paired"]
+             if p["second"] == "reactive"]
+    assert pairs == [(56, 1), (500, 1)]
+
+
+def test_noise_and_casebase_tables_appear_when_the_grid_varies_them(tmp_path):
+    records = []
+    for noise, goals in ((0.5, 3), (1.0, 2), (2.0, 0)):
+        records += [rec("qcbr", i, i < goals, noise=noise) for i in range(4)]
+        records += [rec("metric", i, i < goals - 1, noise=noise, times=(300.0,)) for i in range(4)]
+    records += [rec("qcbr", i, True, cases=1000, times=(400.0,)) for i in range(2)]
+    records += [rec("metric", i, True, cases=1000, times=(2000.0,)) for i in range(2)]
+    s = summarise(records)
+    md = markdown(s)
+    assert "### Goal rate [95% CI] against vision noise" in md
+    assert "| wing | qcbr | 56 | 0.75 [0.30, 0.95] | 0.50 [0.15, 0.85] | 0.00 [0.00, 0.49] |" in md
+    assert "### Retrieval µs (median) against case-base size" in md
+    assert "| wing | metric | 1 | 300 | 2000 |" in md
+    assert s["speed_ratio"]["wing@noise=1,cases=1000"] == 5.0
+    write(s, tmp_path)
+    doc = json.loads((tmp_path / "report.json").read_text())
+    row = doc["rows"][0]
+    assert {"goal_rate", "ci95", "trials", "retrieval_us_median", "single_process"} <= row.keys()
+
+
+def test_the_processes_mode_is_reported():
+    s = summarise([rec("qcbr", 0, True, single=True), rec("qcbr", 1, True, single=True),
+                   rec("metric", 0, True), rec("metric", 1, True, single=True)])
+    by = {r["strategy"]: r["single_process"] for r in s["rows"]}
+    assert by == {"qcbr": True, "metric": "mixed"}
+    assert "| wing | qcbr | 1 | 56 | single |" in markdown(s)

@@ -1,0 +1,59 @@
+"""Retrievals heard over real zenoh sessions and placed in their trials by the referee's ticks."""
+
+import socket
+import time
+
+from cross.codec import encode, encoding_of
+from cross.config import SessionConfig
+from cross.keys import SIM_REFEREE
+from cross.messages import Action, Intent, Referee, RetrievalRecord
+from cross.session import open_session
+from sim_bridge.experiment.retrievals import RetrievalLedger
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def intent(tick, time_us=None, case="c"):
+    retrieval = None if time_us is None else RetrievalRecord(case=case, time_us=time_us)
+    return Intent(tick=tick, strategy="qcbr", action=Action(action="wait"), retrieval=retrieval)
+
+
+def test_retrievals_land_in_their_trial_once_each():
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    ledger = RetrievalLedger()
+    with open_session(SessionConfig(listen=[endpoint], connect=[])) as runner, \
+            open_session(SessionConfig(listen=[], connect=[endpoint])) as robot:
+        subscribers = ledger.subscribe(runner)
+        time.sleep(0.5)  # the subscriptions reach the publisher
+
+        def put(key, msg):
+            robot.put(key, encode(msg), encoding=encoding_of(type(msg)))
+
+        put(SIM_REFEREE, Referee(tick=10, state="playing", trial=4))
+        put(SIM_REFEREE, Referee(tick=11, state="playing", trial=4))  # every tick says so
+        put("cross/blue/1/decision/intent", intent(12, 150.0, "first"))
+        put("cross/blue/1/decision/intent", intent(12, 150.0, "first"))  # republished
+        put("cross/blue/1/decision/intent", intent(13))  # no retrieval on this tick
+        put("cross/blue/1/decision/intent", intent(14, 0.0, "reactive"))  # nothing retrieved
+        put("cross/blue/2/decision/intent", intent(12, 90.0, "other robot"))
+        put(SIM_REFEREE, Referee(tick=40, state="playing", trial=5))
+        put("cross/blue/1/decision/intent", intent(41, 70.0, "second trial"))
+        robot.put("cross/blue/1/decision/intent", b"\x00not msgpack")
+        for _ in range(50):
+            time.sleep(0.1)
+            ledger.drain()
+            if ledger.has_started(5) and ledger.decoder.total_errors:
+                break
+        time.sleep(0.3)
+        ledger.drain()
+        for sub in subscribers:
+            sub.undeclare()
+    assert [(r.case, r.time_us) for r in ledger.take(4)] == [("first", 150.0), ("other robot", 90.0)]
+    assert ledger.take(4) == []  # taken once
+    assert [r.case for r in ledger.take(5)] == ["second trial"]
+    assert ledger.trial_of(9) is None and ledger.trial_of(39) == 4 and ledger.trial_of(1000) == 5
+    assert ledger.decoder.total_errors == 1

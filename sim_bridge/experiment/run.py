@@ -126,7 +126,7 @@ def launch_command(plan: Plan, cell: Cell, trials: range, hub_port: int, runner_
         f"run.folder={json.dumps(str(plan.out / 'runs'))}",
     ]
     if cell.situations is not None:
-        sets.append(f"blue.strategy_params={{situations = {json.dumps(str(cell.situations))}}}")
+        sets.append(f"blue.strategy_params.situations={json.dumps(str(cell.situations))}")
     if record_dir is not None:
         sets.append(f"sim.record_dir={json.dumps(str(record_dir))}")
     command = [sys.executable, "-m", "cross.cli", "launch", str(plan.compose)]

@@ -1,0 +1,52 @@
+"""What a cell's launch asks of the compose file: the settings land where the processes read them."""
+
+from pathlib import Path
+
+from cross.compose import load
+from sim_bridge.experiment.casebase import write_situations
+from sim_bridge.experiment.run import Cell, Plan, cells, launch_command, missing_runs
+from sim_bridge.experiment.results import TrialLog, TrialRecord
+
+MATCH = Path(__file__).parent / "data" / "match.toml"
+
+
+def resolved(command: list[str]):
+    sets = [command[i + 1] for i, arg in enumerate(command) if arg == "--set"]
+    return load(command[command.index("launch") + 1], sets)
+
+
+def test_a_cells_settings_reach_the_bridge_and_the_blue_decisions(tmp_path):
+    situations, size = write_situations(tmp_path, 200, seed=1)
+    plan = Plan(compose=MATCH, out=tmp_path, scenarios=["wing"], strategies=["metric"], trials=10, seed=9)
+    cell = Cell("wing", "metric", 2.5, size, situations)
+    command = launch_command(plan, cell, range(3, 7), 17001, "tcp/127.0.0.1:17002", tmp_path / "rec")
+    compose = resolved(command)
+    sim = next(p for p in compose.process if p.name == "sim")
+    assert {k: sim.params[k] for k in ("scenario", "seed", "first_trial", "vision_noise", "record_dir")} == {
+        "scenario": "wing", "seed": 9, "first_trial": 3, "vision_noise": 2.5, "record_dir": str(tmp_path / "rec")}
+    assert compose.params["trials"] == 4
+    assert compose.zenoh.listen == ["tcp/127.0.0.1:17001"] and compose.zenoh.connect == ["tcp/127.0.0.1:17002"]
+    assert compose.run.folder == str(tmp_path / "runs") and not compose.run.single_process
+    (blue,) = [r for r in compose.robots if r.team == "blue"]
+    assert blue.params["strategy"] == "metric"
+    assert blue.params["strategy_params"] == {"situations": str(situations)}
+    assert all("strategy_params" not in r.params for r in compose.robots if r.team == "red")
+
+
+def test_the_grid_pairs_strategies_and_runs_the_reactive_agent_once_per_noise(tmp_path):
+    plan = Plan(compose=MATCH, out=tmp_path, scenarios=["midfield"], strategies=["qcbr", "metric", "reactive"],
+                trials=5, vision_noises=[0.5, 1.0], casebase_sizes=[0, 300])
+    grid = [(c.strategy, c.vision_noise, c.casebase_size) for c in cells(plan)]
+    assert grid == [("qcbr", 0.5, 56), ("metric", 0.5, 56), ("reactive", 0.5, 56), ("qcbr", 0.5, 304),
+                    ("metric", 0.5, 304), ("qcbr", 1.0, 56), ("metric", 1.0, 56), ("reactive", 1.0, 56),
+                    ("qcbr", 1.0, 304), ("metric", 1.0, 304)]
+
+
+def test_only_missing_trials_are_launched_in_contiguous_runs(tmp_path):
+    plan = Plan(compose=MATCH, out=tmp_path, scenarios=["midfield"], strategies=["qcbr"], trials=8)
+    (cell,) = cells(plan)
+    log = TrialLog(tmp_path)
+    for t in (0, 1, 4, 7):
+        log.append(TrialRecord(scenario="midfield", strategy="qcbr", seed=1, trial=t, outcome="goal",
+                               t_outcome_s=3.0, casebase_size=cell.casebase_size))
+    assert missing_runs(log, cell, plan) == [range(2, 4), range(5, 7)]

@@ -1,6 +1,6 @@
 """The fault suite: faults injected into real matches (`cross launch`), each with its recovery time.
 
-    python tests/faults/faults_suite.py [--short] [--json] [--seed N] [--compose FILE]
+    python tests/faults/faults_suite.py [--short] [--json] [--seed N] [--compose FILE] [--no-netns]
 
 Each fault kind runs against a match of ``tests/faults/data/match.toml`` (the simulator and two
 blue robots of six role processes each, realtime) on a fresh loopback port, watched through a
@@ -21,6 +21,16 @@ zenoh client session on the match's hub:
 - ``manager-kill``: the manager SIGKILLed; its roles must not linger (time until the last is
   gone), and a new manager on the same compose file and hub takes over (recovery: the time from
   the kill until the new manager runs every process).
+- ``link-down`` (per-robot deployment in network namespaces, secure: every session authenticated,
+  the team hub's access control on): the simulator host (``data/sim_host.toml``) and one host per
+  robot (``compose/robot.toml``, its own manager), joined by a bridge. The coordinator's link is
+  cut for 10 s (``ip link set eth0 down``): ``takeover`` is the time until the other robot
+  elects itself (target 3 s), ``rejoin`` the time from the link back until the cut robot's team
+  state reaches the hub again (target 3 s).
+- ``delay-loss``: in the same match, robot 2 reaches the hub only through ``cross.netproxy``
+  (100 ms delay, 20 % loss); recovered when its team states reach the hub to the end and the
+  match completes; the number is the longest silence of robot 2 on the team channel.
+  Both skip, saying why, where namespaces cannot be created.
 
 The table: faults injected, recovered, recovery p50/p95/max per kind, trials lost (requested
 trials without a counted result: must be 0), trials aborted and rerun, messages rejected. The
@@ -60,7 +70,14 @@ HERE = Path(__file__).resolve().parent
 COMPOSE = HERE / "data" / "match.toml"
 ROLES = ("vision", "localization", "decision", "planning", "control", "communication")
 ROBOTS = (1, 2)
-RECOVERY_TARGET_S = {"sigkill": 3.0, "sigstop": 3.0, "bridge-kill": 10.0, "manager-kill": 30.0}
+RECOVERY_TARGET_S = {"sigkill": 3.0, "sigstop": 3.0, "bridge-kill": 10.0, "manager-kill": 30.0,
+                     "link-down takeover": 3.0, "link-down rejoin": 3.0, "delay-loss": 3.0}
+ROOT = HERE.parents[1]
+SIM_HOST = HERE / "data" / "sim_host.toml"
+ROBOT_COMPOSE = ROOT / "compose" / "robot.toml"
+HUB_PORT = 7447  # each namespace host has its own network stack: the port is free there
+RELAY_PORT = 17447
+LINK_DOWN_S = 10.0
 COMMAND_GAP_TARGET_S = 3.0
 MATCH_TIMEOUT_S = 400.0
 
@@ -379,7 +396,149 @@ def manager_kill(compose: Path, folder: Path, ledger: Ledger, match: Match) -> t
     return out, successor
 
 
-def run_suite(short: bool, seed: int, compose: Path, folder: Path) -> dict:
+class TeamChannel:
+    """The team channel as the simulator host hears it (``cross echo`` inside its namespace):
+    (arrival time, robot, coordinator) per message."""
+
+    def __init__(self, proc: subprocess.Popen) -> None:
+        self.raw: deque[tuple[float, str]] = deque()
+
+        def read() -> None:
+            for line in proc.stdout:
+                self.raw.append((time.monotonic(), line))
+
+        threading.Thread(target=read, daemon=True).start()
+
+    def seen(self) -> list[tuple[float, int, int]]:
+        states = []
+        for at, line in list(self.raw):
+            if line.startswith("{"):
+                msg = json.loads(line)["message"]
+                states.append((at, msg["robot"], msg["coordinator"]))
+        return states
+
+    def last_from(self, robot: int) -> tuple[float, int, int] | None:
+        mine = [s for s in self.seen() if s[1] == robot]
+        return mine[-1] if mine else None
+
+    def longest_silence_s(self, robot: int, since: float, cut: list[tuple[float, float]]) -> float:
+        """The longest time ``robot`` was not heard after ``since``, leaving out the silences that
+        overlap one of the ``cut`` windows of its own link (those are the link-down fault's)."""
+        times = [at for at, r, _ in self.seen() if r == robot and at >= since]
+        gaps = [b - a for a, b in zip(times, times[1:])
+                if not any(a <= end and b >= start for start, end in cut)]
+        return max(gaps, default=math.inf)
+
+
+def deployment(net, folder: Path, cuts: int) -> tuple[list[Outcome], Ledger]:
+    """The secure per-robot deployment on ``net`` (a TeamNetwork of two robot hosts): ``cuts``
+    link cuts of the coordinator, robot 2 behind the lossy relay, the match to completion."""
+    from cross import security
+
+    creds = folder / "credentials"
+    security.make_credentials(creds, ["blue"])
+    secure = ["--set", f'zenoh.credentials="{creds}"']
+    hub = f"tcp/{net.address('sim')}:{HUB_PORT}"
+    ledger = Ledger(requested=cuts + 1)
+    takeover, rejoin, lossy = Outcome("link-down takeover"), Outcome("link-down rejoin"), Outcome("delay-loss")
+    started: list[subprocess.Popen] = []
+
+    def start(host: str, argv: list[str], stdout=subprocess.PIPE) -> subprocess.Popen:
+        err = open(folder / f"{host}-{len(started)}.err", "w")
+        started.append(subprocess.Popen(net.command(host, argv), stdout=stdout, stderr=err, text=True,
+                                        env={**os.environ, "PYTHONUNBUFFERED": "1"}))
+        return started[-1]
+
+    try:
+        sim = start("sim", [sys.executable, "-m", "cross.cli", "launch", str(SIM_HOST), *secure,
+                            "--set", f"trials={ledger.requested}", "--set", f'run.folder="{folder / "sim"}"'])
+        results: deque[str] = deque()
+        threading.Thread(target=lambda: [results.append(line) for line in sim.stdout], daemon=True).start()
+        if not _until(lambda: net.can_connect("robot1", net.address("sim"), HUB_PORT), 60):
+            takeover.notes.append("the team hub never listened")
+            return [takeover, rejoin, lossy], ledger
+        relay = start("robot2", [sys.executable, "-m", "cross.netproxy", "--listen", f"127.0.0.1:{RELAY_PORT}",
+                                 "--to", f"{net.address('sim')}:{HUB_PORT}", "--delay-ms", "100", "--loss", "0.2",
+                                 "--seed", "5"])
+        relay.stdout.readline()
+        for robot, connect in ((1, hub), (2, f"tcp/127.0.0.1:{RELAY_PORT}")):
+            start(f"robot{robot}", [
+                sys.executable, "-m", "cross.cli", "launch", str(ROBOT_COMPOSE), *secure,
+                "--set", f"run.name=blue-{robot}", "--set", f"robots.blue.robots=[{robot}]",
+                "--set", f'zenoh.connect=["{connect}"]', "--set", f'run.folder="{folder / f"robot{robot}"}"'],
+                stdout=subprocess.DEVNULL)
+        team = TeamChannel(start("sim", [
+            sys.executable, "-m", "cross.cli", "echo", "cross/blue/*/communication/team", "--json",
+            "--zenoh-connect", hub, "--zenoh-credentials", str(security.credential_path(creds, "observer"))]))
+        if not _until(lambda: team.last_from(1) and team.last_from(2), 120):
+            takeover.notes.append("the robots never played")
+            return [takeover, rejoin, lossy], ledger
+        playing_since = time.monotonic()
+        lossy_cuts: list[tuple[float, float]] = []
+        for _ in range(cuts):
+            agreed = _until(lambda: (a := team.last_from(1)) and (b := team.last_from(2))
+                            and a[2] == b[2] and a[2] > 0 and a[0] > time.monotonic() - 1 and a[2], 60)
+            if not agreed or sim.poll() is not None:
+                takeover.notes.append("no agreed coordinator to cut")
+                break
+            cut, other = agreed, 3 - agreed
+            net.link(f"robot{cut}", up=False)
+            cut_at = time.monotonic()
+            takeover.injected += 1
+            rejoin.injected += 1
+            took = _until(lambda: (s := team.last_from(other)) and s[0] > cut_at and s[2] == other and s[0],
+                          LINK_DOWN_S, 0.02)
+            if took:
+                takeover.recovered += 1
+                takeover.recovery_s.append(took - cut_at)
+            time.sleep(max(0.0, cut_at + LINK_DOWN_S - time.monotonic()))
+            net.link(f"robot{cut}", up=True)
+            back_at = time.monotonic()
+            if cut == 2:
+                lossy_cuts.append((cut_at, back_at))
+            back = _until(lambda: (s := team.last_from(cut)) and s[0] > back_at and s[0], 15, 0.02)
+            if back:
+                rejoin.recovered += 1
+                rejoin.recovery_s.append(back - back_at)
+            takeover.notes.append(f"robot {cut} cut")
+        code = sim.wait(MATCH_TIMEOUT_S)
+        for line in results:
+            if line.startswith("{"):
+                ledger.result(json.loads(line))
+        lossy.injected = 1
+        last = team.last_from(2)
+        silence = team.longest_silence_s(2, playing_since, lossy_cuts)
+        if code == 0 and last is not None and ledger.lost == 0:
+            lossy.recovered = 1
+            lossy.recovery_s.append(silence)
+        lossy.notes.append(f"match exit {code}, {len(ledger.counted)} trial(s): {sorted(ledger.counted.values())}")
+        return [takeover, rejoin, lossy], ledger
+    finally:
+        for proc in reversed(started):
+            if proc.poll() is None:
+                proc.terminate()
+                try:
+                    proc.wait(20)
+                except subprocess.TimeoutExpired:
+                    proc.kill()
+                    proc.wait(10)
+
+
+def run_deployment(short: bool, folder: Path) -> tuple[list[Outcome], Ledger | None, str]:
+    """:func:`deployment` on a fresh team network; ``(outcomes, ledger, skip reason)``."""
+    sys.path.insert(0, str(HERE.parent / "netns"))
+    from netns_harness import NetnsUnavailable, TeamNetwork
+
+    try:
+        net = TeamNetwork(2)
+    except NetnsUnavailable as exc:
+        return [], None, f"network namespaces cannot be created here: {exc}"
+    with net:
+        outcomes, ledger = deployment(net, folder, cuts=1 if short else 3)
+    return outcomes, ledger, ""
+
+
+def run_suite(short: bool, seed: int, compose: Path, folder: Path, namespaces: bool = True) -> dict:
     rng = np.random.default_rng(seed)
     kills = 8 if short else 50
     trials_per_match = 2 if short else 6  # matches long enough for the kills
@@ -440,6 +599,12 @@ def run_suite(short: bool, seed: int, compose: Path, folder: Path) -> dict:
         outcome.notes.append(f"successor's match exit {code}")
     finally:
         match.close()
+    skipped = "not asked for (--no-netns)"
+    if namespaces:
+        deployed, deployed_ledger, skipped = run_deployment(short, folder)
+        outcomes += deployed
+        if deployed_ledger is not None:
+            ledgers.append(deployed_ledger)
     lost = sum(ledger.lost for ledger in [*ledgers, bridge_ledger, takeover_ledger])
     gap = max(gaps, default=math.inf)
     return {
@@ -448,6 +613,7 @@ def run_suite(short: bool, seed: int, compose: Path, folder: Path) -> dict:
         "trials_aborted_and_rerun": len(bridge_ledger.aborted),
         "messages_rejected": rejected,
         "longest_command_gap_s": round(gap, 3),
+        "skipped": skipped,
         "ok": all(o.ok for o in outcomes) and lost == 0 and gap <= COMMAND_GAP_TARGET_S,
     }
 
@@ -463,6 +629,8 @@ def print_table(report: dict) -> None:
     print(f"trials lost: {report['trials_lost']} (must be 0); aborted and rerun: {report['trials_aborted_and_rerun']}; "
           f"messages rejected: {report['messages_rejected']}; longest command gap: {report['longest_command_gap_s']} s "
           f"(target {COMMAND_GAP_TARGET_S} s)")
+    if report["skipped"]:
+        print(f"link-down and delay-loss skipped: {report['skipped']}")
     print("PASS" if report["ok"] else "FAIL")
 
 
@@ -472,9 +640,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", action="store_true", help="print the report as one JSON line")
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--compose", type=Path, default=COMPOSE)
+    parser.add_argument("--no-netns", action="store_true", help="leave out the per-robot deployment faults")
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory(prefix="qcbr-faults-") as tmp:
-        report = run_suite(args.short, args.seed, args.compose, Path(tmp))
+        report = run_suite(args.short, args.seed, args.compose, Path(tmp), namespaces=not args.no_netns)
     if args.json:
         print(json.dumps(report))
     else:

@@ -1,4 +1,5 @@
-"""The fault suite in its shortened form (part of `make test`): every fault recovered within its
+"""The fault suite in its shortened form (part of `make test`; the namespace faults are in
+test_faults_deployment.py): every fault recovered within its
 target, no trial lost, no robot without commands for more than 3 s."""
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ SUITE = Path(__file__).resolve().parent / "faults_suite.py"
 @pytest.mark.slow
 @pytest.mark.timeout(600)
 def test_the_short_fault_suite_recovers_from_every_fault_and_loses_no_trial():
-    done = subprocess.run([sys.executable, str(SUITE), "--short", "--json"], capture_output=True, text=True, timeout=580)
+    done = subprocess.run([sys.executable, str(SUITE), "--short", "--json", "--no-netns"], capture_output=True, text=True, timeout=580)
     report = json.loads(done.stdout.strip().splitlines()[-1])
     rows = {row["fault"]: row for row in report["faults"]}
     assert set(rows) == {"sigkill", "sigstop", "bad-input", "bridge-kill", "manager-kill"}

@@ -256,6 +256,7 @@ class Outcome:
     recovered: int = 0
     recovery_s: list[float] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
+    slowest: tuple[float, str] = (0.0, "")  # the slowest recovery and what it was
 
     def row(self) -> dict:
         times = sorted(self.recovery_s)
@@ -296,6 +297,7 @@ def sigkill(match: Match, rng: np.random.Generator, count: int, every_s: float) 
         if _until(lambda: match.running(name, not_pid=entry.pid), 15, 0.02):
             out.recovered += 1
             out.recovery_s.append(time.monotonic() - killed_at)
+            out.slowest = max(out.slowest, (out.recovery_s[-1], name))
         time.sleep(max(0.0, every_s - (time.monotonic() - killed_at)))
     return out
 
@@ -561,6 +563,7 @@ def run_suite(short: bool, seed: int, compose: Path, folder: Path, namespaces: b
             kill_outcome.injected += part.injected
             kill_outcome.recovered += part.recovered
             kill_outcome.recovery_s += part.recovery_s
+            kill_outcome.slowest = max(kill_outcome.slowest, part.slowest)
             if attempts == 1:
                 outcomes.append(sigstop(match, rng))
                 noise, sent = bad_input(match, rng, bursts=5 if short else 20)
@@ -572,7 +575,9 @@ def run_suite(short: bool, seed: int, compose: Path, folder: Path, namespaces: b
                 kill_outcome.notes.append(f"a match ended with {code}")
         finally:
             match.close()
-    kill_outcome.notes.append(f"{attempts} match(es), longest command gap {max(gaps, default=0):.2f} s")
+    kill_outcome.notes.append(f"{attempts} match(es), longest command gap {max(gaps, default=0):.2f} s, "
+                              f"slowest {kill_outcome.slowest[1]} {kill_outcome.slowest[0]:.2f} s, "
+                              f"load average {os.getloadavg()[0]:.1f}")
     outcomes.insert(0, kill_outcome)
     noise = next(o for o in outcomes if o.kind == "bad-input")
     noise.notes.append(f"{sent} sent; {rejected} refusals counted in heartbeats (a key read by n roles counts n times)")

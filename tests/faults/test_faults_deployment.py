@@ -6,9 +6,13 @@ robot elects itself within 3 s, the cut one rejoins within 3 s of the link comin
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
 from faults_suite import run_deployment
+
+ROBOT = Path(__file__).resolve().parents[2] / "compose" / "robot.toml"
 
 
 @pytest.mark.slow
@@ -24,3 +28,18 @@ def test_a_secure_match_across_namespaces_survives_a_cut_link_and_a_lossy_one(tm
         assert row["max_s"] <= row["target_s"], row
     assert ledger.lost == 0 and len(ledger.counted) == ledger.requested
     assert set(ledger.counted.values()) <= {"goal", "out", "blocked", "timeout"}
+
+
+def test_a_robot_stack_is_clients_of_its_own_hub_which_links_to_the_team_hub(tmp_path):
+    from cross import compose, security
+
+    loaded = compose.load(ROBOT, ["run.name=blue-2", "robots.blue.robots=[2]", 'zenoh.connect=["tcp/10.77.0.1:7447"]'])
+    hub, node = compose.hub_session(loaded), compose.node_session(loaded)
+    assert (hub.mode, hub.listen, hub.connect) == ("router", ["tcp/127.0.0.1:7447"], ["tcp/10.77.0.1:7447"])
+    assert (node.mode, node.listen, node.connect) == ("client", [], ["tcp/127.0.0.1:7447"])
+    assert [spec.name for spec in compose.processes(loaded)][0] == "blue-2-vision"
+    creds = tmp_path / "creds"
+    security.make_credentials(creds, ["blue"])
+    secure = compose.hub_session(compose.load(ROBOT, [f'zenoh.credentials="{creds}"']))
+    assert secure.credentials == str(creds / "blue.cred"), "it joins the team hub as its team"
+    assert secure.users and secure.access_control == {}, "it admits its own; the team hub judges"

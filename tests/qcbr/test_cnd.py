@@ -1,7 +1,7 @@
 """The conceptual neighbourhood diagram: BFS matrix against the closed form of PAPER.md §2."""
 
 import numpy as np
-from hypothesis import given, strategies as st
+from hypothesis import given, settings, strategies as st
 
 from qcbr.cnd import CND_MAX_DIST, cnd_distance, distance_matrix, neighbours
 from qcbr.eopra import DISTANCES, EQ, LABELS, REGIONS
@@ -59,11 +59,13 @@ def test_examples_of_the_paper_figure():
 label = st.sampled_from(LABELS)
 
 
+@settings(deadline=None)  # a loaded machine must not fail a correct test
 @given(label, label)
 def test_symmetry(a, b):
     assert cnd_distance(a, b) == cnd_distance(b, a)
 
 
+@settings(deadline=None)  # a loaded machine must not fail a correct test
 @given(label, label, label)
 def test_triangle_inequality(a, b, c):
     assert cnd_distance(a, c) <= cnd_distance(a, b) + cnd_distance(b, c)

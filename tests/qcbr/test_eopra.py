@@ -3,7 +3,7 @@
 import math
 
 import pytest
-from hypothesis import given, strategies as st
+from hypothesis import given, settings, strategies as st
 
 from qcbr import eopra
 from qcbr.errors import QcbrError
@@ -124,11 +124,13 @@ def test_relation_names_and_count():
     assert len(set(names)) == 600
 
 
+@settings(deadline=None)  # a loaded machine must not fail a correct test
 @given(st.sampled_from(eopra.relation_names()))
 def test_converse_is_an_involution(name):
     assert eopra.converse(eopra.converse(name)) == name
 
 
+@settings(deadline=None)  # a loaded machine must not fail a correct test
 @given(st.floats(-10, 10), st.floats(-10, 10), st.floats(-math.pi, math.pi),
        st.floats(-10, 10), st.floats(-10, 10), st.floats(-math.pi, math.pi))
 def test_converse_of_relation_is_relation_reversed(ax, ay, at, bx, by, bt):

@@ -7,6 +7,7 @@ written as ``report.md`` and ``report.json`` and printed as tables."""
 from __future__ import annotations
 
 import json
+import math
 from collections import defaultdict
 from pathlib import Path
 from typing import Iterable
@@ -40,8 +41,10 @@ def summarise(records: Iterable[TrialRecord]) -> dict:
             "goal_rate": goals / len(counted) if counted else None,
             "ci95": [lo, hi],
             "outcomes": {o: sum(r.outcome == o for r in recs) for o in OUTCOMES},
+            # A trial that ended otherwise never scores: censored beyond every goal time.
             "time_to_goal_median_s": censored_median(
-                [r.t_outcome_s for r in counted], [r.outcome == "goal" for r in counted]),
+                [r.t_outcome_s if r.outcome == "goal" else math.inf for r in counted],
+                [r.outcome == "goal" for r in counted]),
             "retrievals": len(times),
             "retrieval_us_median": quantile(times, 0.5),
             "retrieval_us_p95": quantile(times, 0.95),

@@ -35,7 +35,7 @@ def censored_median(times: Sequence[float], events: Sequence[bool]) -> float | N
     for t, event in sorted(zip(times, events), key=lambda te: (te[0], not te[1])):
         if event:
             survival *= 1.0 - 1.0 / at_risk
-            if survival <= 0.5:
+            if survival <= 0.5 + 1e-12:  # products like 5/6 * 4/5 * 3/4 miss 0.5 by rounding
                 return float(t)
         at_risk -= 1
     return None

@@ -9,7 +9,7 @@ import pytest
 
 from sim_bridge.experiment import cli
 
-MATCH = Path(__file__).parent / "data" / "match.toml"
+MATCH = Path(__file__).parents[2] / "compose" / "match.toml"
 
 
 def run(*args: str, cwd=None) -> subprocess.CompletedProcess:

@@ -13,7 +13,7 @@ import pytest
 
 from sim_bridge.experiment.results import TrialLog, trial_key
 
-MATCH = Path(__file__).parent / "data" / "match.toml"
+MATCH = Path(__file__).parents[2] / "compose" / "match.toml"
 
 
 def experiment(out: Path, *extra: str) -> subprocess.Popen:

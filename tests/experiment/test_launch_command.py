@@ -7,7 +7,7 @@ from sim_bridge.experiment.casebase import write_situations
 from sim_bridge.experiment.run import Cell, Plan, cells, launch_command, missing_runs
 from sim_bridge.experiment.results import TrialLog, TrialRecord
 
-MATCH = Path(__file__).parent / "data" / "match.toml"
+MATCH = Path(__file__).parents[2] / "compose" / "match.toml"
 
 
 def resolved(command: list[str]):

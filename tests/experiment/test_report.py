@@ -59,3 +59,13 @@ def test_the_processes_mode_is_reported():
     by = {r["strategy"]: r["single_process"] for r in s["rows"]}
     assert by == {"qcbr": True, "metric": "mixed"}
     assert "| wing | qcbr | 1 | 56 | single |" in markdown(s)
+
+
+def test_a_blocked_trial_never_scores_in_the_time_to_goal():
+    # One goal in four: the median time to goal is not reached, however early the others ended.
+    records = [rec("qcbr", 0, True)] + [
+        TrialRecord(scenario="wing", strategy="qcbr", seed=3, trial=i, outcome="blocked", t_outcome_s=2.0)
+        for i in (1, 2, 3)]
+    assert summarise(records)["rows"][0]["time_to_goal_median_s"] is None
+    records += [rec("qcbr", i, True) for i in (4, 5)]  # three of six score by 12 s
+    assert summarise(records)["rows"][0]["time_to_goal_median_s"] == 12.0

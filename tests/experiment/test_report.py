@@ -64,7 +64,8 @@ def test_the_processes_mode_is_reported():
 def test_a_blocked_trial_never_scores_in_the_time_to_goal():
     # One goal in four: the median time to goal is not reached, however early the others ended.
     records = [rec("qcbr", 0, True)] + [
-        TrialRecord(scenario="wing", strategy="qcbr", seed=3, trial=i, outcome="blocked", t_outcome_s=2.0)
+        TrialRecord(scenario="wing", strategy="qcbr", seed=3, trial=i, outcome="blocked", t_outcome_s=2.0,
+                    casebase_size=56)
         for i in (1, 2, 3)]
     assert summarise(records)["rows"][0]["time_to_goal_median_s"] is None
     records += [rec("qcbr", i, True) for i in (4, 5)]  # three of six score by 12 s

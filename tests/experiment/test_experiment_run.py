@@ -88,3 +88,25 @@ def test_killed_experiment_resumes_without_losing_or_repeating_a_trial(tmp_path)
     assert "Results per scenario and strategy" in stdout
     assert (out / "replay-midfield-s1-t0.png").stat().st_size > 0
     assert (out / "goal_rates.png").stat().st_size > 0
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(600)
+def test_ctrl_c_stops_the_launch_keeps_the_trials_and_reports_them(tmp_path):
+    out = tmp_path / "out"
+    runner = experiment(out, "--no-plots", "--trials", "3")
+    log = out / "trials.jsonl"
+    deadline = time.monotonic() + 400
+    while time.monotonic() < deadline and runner.poll() is None:
+        if log.exists() and log.read_bytes().count(b"\n") >= 1:
+            break
+        time.sleep(0.2)
+    runner.send_signal(signal.SIGINT)
+    stdout, stderr = runner.communicate(timeout=120)
+    assert runner.returncode == 130, stderr
+    kept = list(TrialLog(out))
+    assert 1 <= len(kept) < 6
+    report = json.loads((out / "report.json").read_text())
+    assert sum(row["trials"] for row in report["rows"]) == len(kept)
+    assert "Results per scenario and strategy" in stdout
+    assert not processes_naming(str(out))  # the launch was stopped, not left running

@@ -19,7 +19,7 @@ import msgspec
 
 from cross import keys
 from cross.config import ConfigError, add_session_flags, session_config
-from cross.node import HEARTBEAT_PERIOD_S, RoleContext, run_mode, serve
+from cross.node import HEARTBEAT_PERIOD_S, RoleContext, leave_process, run_mode, serve
 
 
 class Unit(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
@@ -50,7 +50,8 @@ def build(units: Sequence[Unit]) -> list:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the roles of ``--units-json`` until SIGINT/SIGTERM; exit code 2 for a user error."""
+    """Run the roles of ``--units-json`` until SIGINT/SIGTERM; exit code 2 for a user error.
+    After serving, the process ends through :func:`cross.node.leave_process`."""
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
     parser = argparse.ArgumentParser(description="Run several roles in one process and one session.")
     parser.add_argument("--units-json", required=True, help="JSON list of {role, module, team, robot, params}")
@@ -64,7 +65,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ConfigError, keys.KeyChunkError, msgspec.DecodeError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    return 0
+    leave_process(0)  # the session is closed: skip the interpreter's slow teardown
 
 
 if __name__ == "__main__":

@@ -59,7 +59,7 @@ import time
 from collections import deque
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Literal, Protocol
+from typing import Any, Literal, NoReturn, Protocol
 
 import msgspec
 import zenoh
@@ -372,8 +372,29 @@ def serve(roles: Sequence[tuple[RoleContext, Role]], cfg: SessionConfig, heartbe
         run_roles(session, roles, shutdown, heartbeat_period_s)
 
 
+def leave_process(code: int) -> NoReturn:
+    """End this process at once with ``code``, after flushing logs, stdout and stderr.
+
+    Only for a process whose session is already closed (after :func:`serve`): the interpreter's
+    own teardown (zenoh's runtime threads, numpy and other finalisers) adds 0.1-1.4 s per process
+    on a loaded machine, which a launch stopping its 24 role processes one after another paid
+    in series. Nothing is left to finalise by then: every file the shell wrote is flushed here.
+    """
+    logging.shutdown()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed or broken pipe: nothing more can be said
+            pass
+    os._exit(code)
+
+
 def main(make_role: RoleFactory, argv: Sequence[str] | None = None) -> int:
-    """Command-line entry of a one-role process; returns the exit code (2 for a user error)."""
+    """Command-line entry of a one-role process; returns the exit code (2 for a user error).
+
+    After serving, the process ends through :func:`leave_process` (exit code 0) instead of
+    returning, so a stop takes tens of milliseconds instead of up to a second or so.
+    """
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
     parser = argparse.ArgumentParser(description="Run one role under the cross node shell.")
     role_arguments(parser)
@@ -386,4 +407,4 @@ def main(make_role: RoleFactory, argv: Sequence[str] | None = None) -> int:
     except (ConfigError, keys.KeyChunkError, msgspec.ValidationError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    return 0
+    leave_process(0)

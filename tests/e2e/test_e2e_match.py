@@ -1,0 +1,64 @@
+"""Whole matches through ``cross launch``: real role processes, real zenoh on a free loopback port,
+the real PyBullet bridge, lockstep."""
+
+from __future__ import annotations
+
+import subprocess
+import time
+
+import pytest
+import zenoh
+
+from cross.config import SessionConfig
+from cross.session import open_session
+from e2e_launch import DATA, finish, free_port, launch_command, run_launch, truth_digest
+
+# Seeded trials chosen from runs of the current roles (midfield, seed 1): the first trial of
+# empty_goal.toml is a goal after 8.75 s; the first of no_goalie.toml is a short trial decided
+# against the red defender (whatever its outcome, it must be the same in both modes).
+GOAL_TRIAL = ("sim.seed=1", "sim.first_trial=1")
+TWIN_TRIAL = ("sim.seed=1", "sim.first_trial=0")
+
+
+def _only_result(launch) -> dict:
+    assert launch.returncode == 0, launch.stderr[-3000:]
+    assert len(launch.results) == 1, launch.results
+    return launch.results[0]
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(240)
+def test_qcbr_scores_against_an_absent_goalkeeper_with_every_role_in_its_own_process(tmp_path) -> None:
+    port = free_port()
+    command = launch_command(DATA / "empty_goal.toml", port, tmp_path / "runs", *GOAL_TRIAL)
+    started = time.monotonic()
+    proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # While it plays: some role reads a robot's camera (the probe can see a reader), none the truth.
+    with open_session(SessionConfig(connect=[f"tcp/127.0.0.1:{port}"])) as session:
+        camera = session.declare_publisher("cross/sim/blue/1/camera")
+        truth = session.declare_publisher("cross/sim/truth")
+        deadline = time.monotonic() + 90.0
+        while not camera.matching_status.matching and time.monotonic() < deadline and proc.poll() is None:
+            time.sleep(0.05)
+        camera_read, truth_read = camera.matching_status.matching, truth.matching_status.matching
+    launch = finish(proc, started, timeout_s=200.0)
+    result = _only_result(launch)
+    assert camera_read, "no role subscribed to blue/1's camera within 90 s"
+    assert not truth_read, "a role subscribes to cross/sim/truth"
+    assert result["outcome"] == "goal", result
+    assert (result["scenario"], result["seed"], result["trial"]) == ("midfield", 1, 1)
+    assert "Traceback" not in launch.stderr
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(300)
+def test_a_seeded_trial_plays_the_same_in_multi_process_and_single_process_modes(tmp_path) -> None:
+    played = {}
+    for mode, single in (("multi", False), ("single", True)):
+        record_dir = tmp_path / f"truth-{mode}"
+        launch = run_launch(DATA / "no_goalie.toml", tmp_path / mode, *TWIN_TRIAL,
+                            f'sim.record_dir="{record_dir}"', single_process=single, timeout_s=140.0)
+        result = _only_result(launch)
+        (recording,) = record_dir.glob("truth-*.jsonl")
+        played[mode] = (result["outcome"], result["t_outcome_s"], truth_digest(recording))
+    assert played["multi"] == played["single"]

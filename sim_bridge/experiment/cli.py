@@ -87,7 +87,11 @@ def plan_of(args: argparse.Namespace) -> Plan:
         load_scenario(name)
     if not args.compose.is_file():
         raise ConfigError(f"--compose {args.compose}: no such file")
-    load(args.compose)
+    match = load(args.compose)
+    sim = next((p for p in match.process if p.name == "sim"), None)
+    if sim is None or not sim.forward_stdout or not any(r.team == "blue" for r in match.robots):
+        raise ConfigError(f"--compose {args.compose}: expected a [[process]] named 'sim' with "
+                          "forward_stdout = true (the bridge) and a [[robots]] team 'blue'")
     if args.out.exists() and not args.out.is_dir():
         raise ConfigError(f"--out {args.out}: exists and is not a folder")
     return Plan(compose=args.compose.resolve(), out=args.out.resolve(), scenarios=list(dict.fromkeys(args.scenarios)),

@@ -46,6 +46,15 @@ def test_a_bad_compose_file_is_named(tmp_path):
     assert done.stderr.startswith(f"error: {bad}") and len(done.stderr.strip().splitlines()) == 1
 
 
+def test_a_compose_file_without_the_bridge_or_blue_is_refused(tmp_path):
+    other = tmp_path / "other.toml"
+    other.write_text('[[process]]\nname = "simulator"\nmodule = "sim_bridge.bridge"\nforward_stdout = true\n')
+    done = run("--compose", str(other), "--out", str(tmp_path / "out"))
+    assert done.returncode == 2
+    assert done.stderr.strip() == (f"error: --compose {other}: expected a [[process]] named 'sim' with "
+                                   "forward_stdout = true (the bridge) and a [[robots]] team 'blue'")
+
+
 def test_register_adds_the_same_command_to_cross():
     top = argparse.ArgumentParser(prog="cross")
     cli.register(top.add_subparsers(dest="command"))

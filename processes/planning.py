@@ -46,11 +46,13 @@ class PlanningParams(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     omni_within_m: float = 0.6  # nearer than this, walk omnidirectionally instead of turning first
     face_tolerance_rad: float = math.radians(10.0)
     search_turn_rps: float = 0.6
-    # The kick zone of the simulated foot: ball 0.13-0.35 m ahead, within 30 degrees.
+    # The kick zone of the simulated foot: ball 0.13-0.35 m ahead, within 30 degrees; the kick
+    # leaves up to 60 degrees off the body's heading. The planner keeps margins inside both.
     kick_distance_m: float = 0.22
     kick_tolerance_m: float = 0.07
-    kick_bearing_tolerance_rad: float = math.radians(18.0)
-    kick_align_tolerance_rad: float = math.radians(15.0)
+    kick_bearing_tolerance_rad: float = math.radians(22.0)
+    kick_align_tolerance_rad: float = math.radians(35.0)  # aim this far off the heading: still kick
+    approach_cone_rad: float = math.radians(25.0)  # come at the ball this far off the aim line
     kick_speed_mps: float = 4.0
     pass_speed_per_m: float = 0.85  # the simulated ball rolls about 3.6 m from 3 m/s
     pass_speed_min_mps: float = 0.8
@@ -161,25 +163,33 @@ class Planning:
         if aim_distance < 1e-6:
             ux, uy, aim_distance = 1.0, 0.0, 1.0
         ux, uy = ux / aim_distance, uy / aim_distance
-        heading = math.atan2(uy, ux)
-        spot = (ball[0] - ux * self.p.kick_distance_m, ball[1] - uy * self.p.kick_distance_m)
-        spot_distance = math.hypot(*spot)
+        aim_heading = math.atan2(uy, ux)
         ball_distance = math.hypot(*ball)
         ball_bearing = math.atan2(ball[1], ball[0])
 
-        lined_up = (spot_distance <= self.p.kick_tolerance_m
-                    and abs(ball_bearing) <= self.p.kick_bearing_tolerance_rad
-                    and abs(heading) <= self.p.kick_align_tolerance_rad)
-        if lined_up and kind != "dribble":
+        # The kick fires as soon as the ball is in the foot's zone and the aim within the kick's
+        # reach of the heading: a lateral kick beats walking round the ball while a defender closes.
+        in_zone = (abs(ball_distance - self.p.kick_distance_m) <= self.p.kick_tolerance_m
+                   and abs(ball_bearing) <= self.p.kick_bearing_tolerance_rad)
+        if in_zone and kind != "dribble" and abs(aim_heading) <= self.p.kick_align_tolerance_rad:
             speed = (self.p.kick_speed_mps if kind == "kick"
                      else max(self.p.pass_speed_min_mps, self.p.pass_speed_per_m * aim_distance))
-            return Motion(kick_speed_mps=min(speed, self.p.kick_speed_mps), kick_direction_rad=heading)
-        if lined_up:
-            return Motion(vx_mps=self.p.walk_speed_mps * 0.5, omega_rps=self.p.turn_gain * heading)
+            return Motion(kick_speed_mps=min(speed, self.p.kick_speed_mps), kick_direction_rad=aim_heading)
+        if in_zone and kind == "dribble" and abs(aim_heading) <= self.p.face_tolerance_rad * 2:
+            return Motion(vx_mps=self.p.walk_speed_mps * 0.5, omega_rps=self.p.turn_gain * aim_heading)
 
+        # Come at the ball along the line from the robot, turned into the cone around the aim line,
+        # so the robot walks round the ball only as far as the kick needs.
+        coming = math.atan2(ball[1], ball[0]) if ball_distance > 1e-6 else aim_heading
+        off = wrap(coming - aim_heading)
+        cone = self.p.approach_cone_rad if kind != "dribble" else 0.0
+        heading = aim_heading + max(-cone, min(cone, off))
+        dx, dy = math.cos(heading), math.sin(heading)
+        spot = (ball[0] - dx * self.p.kick_distance_m, ball[1] - dy * self.p.kick_distance_m)
+        spot_distance = math.hypot(*spot)
         # Behind the ball (on the far side from the aim) the spot is reached directly; otherwise
         # the ball is one more obstacle, so the robot goes round it instead of pushing it away.
-        behind = (ball[0] * ux + ball[1] * uy) > 0.5 * ball_distance
+        behind = (ball[0] * dx + ball[1] * dy) > 0.5 * ball_distance
         near_spot = spot_distance < 2 * self.p.kick_tolerance_m + 0.1
         blockers = obstacles if behind or near_spot else obstacles + [(*ball, self.p.ball_clearance_m)]
         direction = self._avoid(spot, blockers)

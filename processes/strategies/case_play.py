@@ -1,7 +1,7 @@
 """The coordinator and executor behaviour that Q-CBR and the metric method share.
 
 The coordinator retrieves every ``retrieve_every_s`` (how, is the subclass's :meth:`retrieve`)
-and keeps the play in between; it plays the ball action of the case, holding a pass (waiting at
+and keeps the play in between, and also when a retrieval names the play under way again; it plays the ball action of the case, holding a pass (waiting at
 the ball) until the receiver is near its point, the play has lasted ``pass_wait_s`` or an
 opponent comes within ``pass_pressure_m`` of the ball. A
 retrieval without a candidate falls back to the reactive play, teammates told to wait. Executors
@@ -18,8 +18,9 @@ from dataclasses import dataclass, field
 import msgspec
 
 from cross.messages import Action, Assignment, Intent, RetrievalRecord
+from processes.strategies.playbook import play_of
 from processes.strategies.reactive import Reactive
-from processes.strategies.situation import Situation, intent
+from processes.strategies.situation import Situation, intent, search
 from processes.strategies.team_play import next_action, opponents_seen
 
 
@@ -56,6 +57,7 @@ class CasePlayer(ABC):
         self.reactive = Reactive()
         self.every_ticks = max(1, round(params.retrieve_every_s / params.period_s))
         self.play: Play | None = None
+        self.retrieved_tick = 0
 
     @abstractmethod
     def retrieve(self, s: Situation, ball: tuple[float, float]) -> tuple[Play, RetrievalRecord]:
@@ -63,6 +65,7 @@ class CasePlayer(ABC):
 
     def reset(self) -> None:
         self.play = None
+        self.retrieved_tick = 0
 
     def decide(self, s: Situation) -> Intent:
         if not s.playing:
@@ -73,16 +76,19 @@ class CasePlayer(ABC):
         if s.assignment is not None and s.assignment.actions:
             chosen = next_action(list(s.assignment.actions), s, self.p.reach_m)
             return Intent(strategy=self.name, action=chosen, case=s.assignment.case)
-        return intent(self.name, "wait" if s.ball_robot() is not None else "search_ball")
+        return intent(self.name, "wait") if s.ball_robot() is not None else search(self.name, s)
 
     def _coordinate(self, s: Situation) -> Intent:
         ball = s.ball_robot()
         if ball is None:
             self.play = None
-            return intent(self.name, "search_ball")
+            return search(self.name, s)
         record = None
-        if self.play is None or s.tick - self.play.tick >= self.every_ticks:
-            self.play, record = self.retrieve(s, ball)
+        if self.play is None or s.tick - self.retrieved_tick >= self.every_ticks:
+            found, record = self.retrieve(s, ball)
+            self.retrieved_tick = s.tick
+            if not _same_play(self.play, found):
+                self.play = found
         play = self.play
         if play.fallback:
             chosen = self.reactive.decide(s).action
@@ -102,6 +108,13 @@ class CasePlayer(ABC):
         robot = play.receivers.get((chosen.x_m, chosen.y_m))
         mate = next((m for m in s.teammates if m.robot == robot), None)
         return mate is None or math.hypot(mate.x_m - chosen.x_m, mate.y_m - chosen.y_m) <= self.p.pass_ready_m
+
+
+def _same_play(current: Play | None, found: Play) -> bool:
+    """Whether a new retrieval names the play already under way (the same situation, whichever
+    opponents it sees): then the play goes on, so runs keep their targets and a pass its clock."""
+    return (current is not None and not current.fallback and not found.fallback
+            and play_of(current.case) == play_of(found.case))
 
 
 def fallback_play(s: Situation, case: str, robots: list[int]) -> Play:

@@ -29,7 +29,7 @@ from cross.config import ConfigError
 from qcbr.cases import Action, Case, CaseBase, MetricPart, Pass, Solution, WalkTo
 from qcbr.eopra import EQ, label
 from qcbr.errors import QcbrError
-from qcbr.mirror import augment
+from qcbr.mirror import SUFFIX, augment
 
 SITUATIONS = Path(__file__).resolve().parent.parent / "data" / "situations.toml"
 BALL_SCOPE_M = (0.6, 0.4)  # Ros et al.: the ball's ellipse is longer along the field
@@ -96,6 +96,14 @@ def cases_of(s: Situation) -> list[Case]:
                               solution=Solution(coordinator=tuple(s.coordinator_actions), teammates=teammate_plays),
                               metric=metric))
     return cases
+
+
+def play_of(case_id: str) -> str:
+    """The play a case belongs to: its situation, mirrored or not, whichever opponents it sees
+    (``kickoff-pass-right/sees-2~mirror`` -> ``kickoff-pass-right~mirror``)."""
+    mirrored = case_id.endswith(SUFFIX)
+    base = case_id.removesuffix(SUFFIX).split("/sees-", 1)[0]
+    return base + SUFFIX if mirrored else base
 
 
 @lru_cache(maxsize=4)

@@ -1,7 +1,7 @@
 """The reactive agent (PAPER.md §5, after the RoboFEI code): chase the ball and kick it at goal.
 
 Only the coordinator plays the ball; the others stand facing it, out of its way. The
-coordinator: ball lost -> search; ball far off to the side -> turn to it; far -> walk to it; near
+coordinator: ball lost -> turn to where a teammate sees it, else search; ball far off to the side -> turn to it; far -> walk to it; near
 -> kick towards the goal (the planner goes round the ball to line up when it is not facing goal).
 """
 
@@ -12,7 +12,7 @@ import math
 import msgspec
 
 from cross.messages import Intent
-from processes.strategies.situation import Situation, intent
+from processes.strategies.situation import Situation, intent, search
 
 
 class ReactiveParams(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
@@ -34,7 +34,7 @@ class Reactive:
         if not s.playing:
             return intent(self.name, "wait")
         if ball is None:
-            return intent(self.name, "search_ball")
+            return search(self.name, s)
         if not s.is_coordinator:
             return intent(self.name, "wait")
         if math.hypot(*ball) <= self.p.kick_within_m:

@@ -52,6 +52,23 @@ class Situation:
         b = self.ball_robot()
         return math.inf if b is None else math.hypot(*b)
 
+    def team_ball_field(self) -> tuple[float, float] | None:
+        """Where the nearest teammate that sees the ball says it is (field frame), or ``None``."""
+        seeing = [t for t in self.teammates if t.ball_seen and not t.fallen]
+        if not seeing:
+            return None
+        nearest = min(seeing, key=lambda t: t.ball_distance_m)
+        return nearest.ball_x_m, nearest.ball_y_m
+
+
+def search(strategy: str, s: Situation) -> Intent:
+    """The intent of a robot that does not see the ball: turn to where a teammate sees it (this
+    robot's pose places it), else search."""
+    ball = s.team_ball_field()
+    if ball is None or s.pose is None:
+        return intent(strategy, "search_ball")
+    return intent(strategy, "turn", x_m=ball[0], y_m=ball[1])
+
 
 def intent(strategy: str, action: str, *, target: str = "", x_m: float | None = None,
            y_m: float | None = None, case: str = "", retrieval: RetrievalRecord | None = None,

@@ -127,13 +127,10 @@ def test_a_pass_waits_for_the_run_unless_an_opponent_closes_in_or_the_play_grows
     q = Qcbr()
     calm, _ = coordinator_view("kickoff-pass-right")  # defender 1.9 m from the ball
     assert q.decide(calm).action.action == "walk_to"
-    old = q.decide(dataclasses.replace(calm, tick=calm.tick + round(q.p.pass_wait_s / q.p.period_s)))
-    assert old.retrieval is not None  # a new retrieval of the same play ...
-    assert old.action.action == "walk_to"  # ... restarts the wait
-    q.every_ticks = 10_000  # keep the first play
-    q.reset()
-    q.decide(calm)
+    soon = q.decide(dataclasses.replace(calm, tick=calm.tick + q.every_ticks))
+    assert soon.retrieval is not None and soon.action.action == "walk_to"  # still waiting for the run
     late = q.decide(dataclasses.replace(calm, tick=calm.tick + round(q.p.pass_wait_s / q.p.period_s)))
+    assert late.retrieval is not None  # a new retrieval of the same play keeps its clock
     assert late.action.action == "pass"
     pressed, _ = coordinator_view("defender-ahead-pass-wide")  # defender 0.8 m from the ball
     chosen = Qcbr().decide(pressed)

@@ -9,9 +9,13 @@ keeps every finished trial and still writes the report of what is in (exit code 
 from __future__ import annotations
 
 import argparse
+import subprocess
 import sys
+import time
 from pathlib import Path
 from typing import Sequence
+
+import msgspec
 
 from cross.compose import ComposeError, load
 from cross.config import ConfigError
@@ -100,6 +104,16 @@ def plan_of(args: argparse.Namespace) -> Plan:
                 casebase_sizes=list(dict.fromkeys(args.casebase_size)), single_process=args.single_process)
 
 
+def _commit() -> str:
+    """The source's git commit, for the report (empty outside a git work tree)."""
+    try:
+        done = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, timeout=10,
+                              cwd=Path(__file__).parent)
+    except OSError:
+        return ""
+    return done.stdout.strip() if done.returncode == 0 else ""
+
+
 def run(args: argparse.Namespace) -> int:
     """``cross experiment``; returns the exit code."""
     from rich.console import Console
@@ -131,6 +145,8 @@ def run(args: argparse.Namespace) -> int:
                         completed=sum(done(runner.log, c, plan) for c in runner.grid))
         runner.run()
     summary = report.summarise(load_records(plan.out))
+    summary["run"] = {"plan": msgspec.to_builtins(plan, enc_hook=str), "commit": _commit(),
+                      "finished_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
     report.write(summary, plan.out)
     report.print_table(summary)
     if not args.no_plots:

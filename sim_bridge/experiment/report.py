@@ -166,6 +166,10 @@ def tables(summary: dict) -> list[tuple[str, list[str], list[list[str]]]]:
 
 def markdown(summary: dict) -> str:
     md = []
+    if "run" in summary:
+        plan = summary["run"]["plan"]
+        md += [f'Seed {plan["seed"]}, {"single-process" if plan["single_process"] else "one process per role"}, '
+               f'lockstep; commit {summary["run"]["commit"] or "unknown"}; finished {summary["run"]["finished_utc"]}.', ""]
     for title, head, rows in tables(summary):
         md += [f"### {title}", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
         md += ["| " + " | ".join(row) + " |" for row in rows]

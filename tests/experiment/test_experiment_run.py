@@ -84,6 +84,7 @@ def test_killed_experiment_resumes_without_losing_or_repeating_a_trial(tmp_path)
         assert row["trials"] == 2 and row["single_process"] is True
         assert 0.0 <= row["ci95"][0] <= row["ci95"][1] <= 1.0 and row["retrieval_us_median"] > 0
     assert "midfield@noise=1,cases=56" in report["speed_ratio"]
+    assert report["run"]["plan"]["trials"] == 2 and report["run"]["plan"]["single_process"] is True
     assert "| midfield | qcbr | 1 | 56 | single | 2 |" in (out / "report.md").read_text()
     assert "Results per scenario and strategy" in stdout
     assert (out / "replay-midfield-s1-t0.png").stat().st_size > 0

@@ -331,22 +331,32 @@ def _rank(block: ShapeBlock, batches: list[_Batch], tables, limit: int,
         ok = (dist <= limit).nonzero()[0]
         if len(ok) == 0:
             continue
-        if batch.base is not None:
-            keys = batch.base[ok] | dist[ok].astype(np.int64) << 32
+        want = need - len(ranked)
+        if batch.base is None and isinstance(rows, slice):
+            # One group: its rows are in case-base order and share one CostQ, so a stable sort
+            # by DistQ is the ranking.
+            d = dist[ok]
+            pick = d.argsort(kind="stable")[:want]
+            cases = block.order[rows][ok[pick]].tolist()
+            ranked.extend(zip(d[pick].tolist(), cases, [int(cost)] * len(cases)))
         else:
-            high = (int(cost) << 40) if np.ndim(cost) == 0 else cost[ok].astype(np.int64) << 40
-            keys = high | dist[ok].astype(np.int64) << 32 | block.order[rows][ok]
-        ranked.extend((int(k >> 32) & 0xFF, int(k & 0xFFFFFFFF), int(k >> 40))
-                      for k in _smallest(keys, need - len(ranked)))
+            if batch.base is not None:
+                keys = batch.base[ok] | dist[ok].astype(np.int64) << 32
+            else:
+                keys = (cost[ok].astype(np.int64) << 40 | dist[ok].astype(np.int64) << 32
+                        | block.order[rows[ok]])
+            ranked.extend((int(k >> 32) & 0xFF, int(k & 0xFFFFFFFF), int(k >> 40))
+                          for k in _smallest(keys, want))
         if len(ranked) >= need:
             break
     return ranked
 
 
 def _smallest(keys: np.ndarray, k: int) -> list[int]:
-    """The ``k`` smallest keys, in increasing order."""
+    """The ``k`` smallest of ``keys`` (which it reorders), in increasing order."""
     if len(keys) > k:
-        keys = np.partition(keys, k - 1)[:k]
+        keys.partition(k - 1)
+        keys = keys[:k]
     keys.sort()
     return keys.tolist()
 
@@ -356,8 +366,8 @@ def _rest_distance(block: ShapeBlock, splits: list[list[np.ndarray]], rows) -> n
     codes = [c[rows] for c in block.unit_codes]
     best = None
     for tables in splits:
-        total = np.take(tables[0], codes[0])
-        for table, code in zip(tables[1:], codes[1:]):
-            total += np.take(table, code)
+        total = tables[0].take(codes[0])
+        for u in range(1, len(codes)):
+            total += tables[u].take(codes[u])
         best = total if best is None else np.minimum(best, total, out=best)
     return best

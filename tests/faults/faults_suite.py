@@ -29,7 +29,8 @@ zenoh client session on the match's hub:
   state reaches the hub again (target 3 s).
 - ``delay-loss``: in the same match, robot 2 reaches the hub only through ``cross.netproxy``
   (100 ms delay, 20 % loss); recovered when its team states reach the hub to the end and the
-  match completes; the number is the longest silence of robot 2 on the team channel.
+  match completes; the number is how much longer robot 2's longest silence on the team channel
+  is than robot 1's on its clean link (both fall silent between trials), target 3 s.
   Both skip, saying why, where namespaces cannot be created.
 
 The table: faults injected, recovered, recovery p50/p95/max per kind, trials lost (requested
@@ -477,6 +478,7 @@ def deployment(net, folder: Path, cuts: int) -> tuple[list[Outcome], Ledger]:
             return [takeover, rejoin, lossy], ledger
         playing_since = time.monotonic()
         lossy_cuts: list[tuple[float, float]] = []
+        clean_cuts: list[tuple[float, float]] = []
         for _ in range(cuts):
             agreed = _until(lambda: (a := team.last_from(1)) and (b := team.last_from(2))
                             and a[2] == b[2] and a[2] > 0 and a[0] > time.monotonic() - 1 and a[2], 60)
@@ -496,8 +498,7 @@ def deployment(net, folder: Path, cuts: int) -> tuple[list[Outcome], Ledger]:
             time.sleep(max(0.0, cut_at + LINK_DOWN_S - time.monotonic()))
             net.link(f"robot{cut}", up=True)
             back_at = time.monotonic()
-            if cut == 2:
-                lossy_cuts.append((cut_at, back_at))
+            (lossy_cuts if cut == 2 else clean_cuts).append((cut_at, back_at))
             back = _until(lambda: (s := team.last_from(cut)) and s[0] > back_at and s[0], 15, 0.02)
             if back:
                 rejoin.recovered += 1
@@ -509,11 +510,15 @@ def deployment(net, folder: Path, cuts: int) -> tuple[list[Outcome], Ledger]:
                 ledger.result(json.loads(line))
         lossy.injected = 1
         last = team.last_from(2)
+        # both robots fall silent between trials: what the lossy link adds is robot 2's longest
+        # silence beyond robot 1's (whose link is clean), both without their link-down windows
         silence = team.longest_silence_s(2, playing_since, lossy_cuts)
+        baseline = team.longest_silence_s(1, playing_since, clean_cuts)
         if code == 0 and last is not None and ledger.lost == 0:
             lossy.recovered = 1
-            lossy.recovery_s.append(silence)
-        lossy.notes.append(f"match exit {code}, {len(ledger.counted)} trial(s): {sorted(ledger.counted.values())}")
+            lossy.recovery_s.append(max(0.0, silence - baseline))
+        lossy.notes.append(f"longest silence {silence:.2f} s behind the relay, {baseline:.2f} s on a clean link; "
+                           f"match exit {code}, {len(ledger.counted)} trial(s): {sorted(ledger.counted.values())}")
         return [takeover, rejoin, lossy], ledger
     finally:
         for proc in reversed(started):
@@ -550,8 +555,11 @@ def run_suite(short: bool, seed: int, compose: Path, folder: Path, namespaces: b
     rejected = sent = 0
     attempts = 0
     kill_outcome = Outcome("sigkill")
-    # sigkill, sigstop and bad input in matches played to completion (more matches if one ends first)
-    while kill_outcome.injected < kills and attempts < 6:
+    # sigkill, sigstop and bad input in matches played to completion: what a match did not get
+    # to before it ended is done in the next one
+    stop_outcome: Outcome | None = None
+    noise: Outcome | None = None
+    while (kill_outcome.injected < kills or stop_outcome is None or noise is None) and attempts < 6:
         attempts += 1
         ledgers.append(Ledger(requested=trials_per_match))
         match = Match(compose, folder, ledgers[-1])
@@ -564,10 +572,10 @@ def run_suite(short: bool, seed: int, compose: Path, folder: Path, namespaces: b
             kill_outcome.recovered += part.recovered
             kill_outcome.recovery_s += part.recovery_s
             kill_outcome.slowest = max(kill_outcome.slowest, part.slowest)
-            if attempts == 1:
-                outcomes.append(sigstop(match, rng))
+            if stop_outcome is None and not match.ended:
+                stop_outcome = sigstop(match, rng)
+            if noise is None and not match.ended:
                 noise, sent = bad_input(match, rng, bursts=5 if short else 20)
-                outcomes.append(noise)
             code = match.wait_end(MATCH_TIMEOUT_S)
             gaps.append(match.longest_command_gap_s())
             rejected += match.rejected()
@@ -578,8 +586,9 @@ def run_suite(short: bool, seed: int, compose: Path, folder: Path, namespaces: b
     kill_outcome.notes.append(f"{attempts} match(es), longest command gap {max(gaps, default=0):.2f} s, "
                               f"slowest {kill_outcome.slowest[1]} {kill_outcome.slowest[0]:.2f} s, "
                               f"load average {os.getloadavg()[0]:.1f}")
-    outcomes.insert(0, kill_outcome)
-    noise = next(o for o in outcomes if o.kind == "bad-input")
+    stop_outcome = stop_outcome or Outcome("sigstop", notes=["no match lasted long enough"])
+    noise = noise or Outcome("bad-input", notes=["no match lasted long enough"])
+    outcomes += [kill_outcome, stop_outcome, noise]
     noise.notes.append(f"{sent} sent; {rejected} refusals counted in heartbeats (a key read by n roles counts n times)")
     if rejected < sent:
         noise.recovered = 0
@@ -624,12 +633,12 @@ def run_suite(short: bool, seed: int, compose: Path, folder: Path, namespaces: b
 
 
 def print_table(report: dict) -> None:
-    head = f"{'fault':<14}{'injected':>9}{'recovered':>10}{'p50 s':>8}{'p95 s':>8}{'max s':>8}{'target s':>9}  notes"
+    head = f"{'fault':<20}{'injected':>9}{'recovered':>10}{'p50 s':>8}{'p95 s':>8}{'max s':>8}{'target s':>9}  notes"
     print(head)
     print("-" * len(head))
     for row in report["faults"]:
         cells = [("-" if row[k] is None else f"{row[k]:.2f}") for k in ("p50_s", "p95_s", "max_s", "target_s")]
-        print(f"{row['fault']:<14}{row['injected']:>9}{row['recovered']:>10}" + "".join(f"{c:>8}" for c in cells[:3])
+        print(f"{row['fault']:<20}{row['injected']:>9}{row['recovered']:>10}" + "".join(f"{c:>8}" for c in cells[:3])
               + f"{cells[3]:>9}  {row['notes']}")
     print(f"trials lost: {report['trials_lost']} (must be 0); aborted and rerun: {report['trials_aborted_and_rerun']}; "
           f"messages rejected: {report['messages_rejected']}; longest command gap: {report['longest_command_gap_s']} s "

@@ -4,6 +4,9 @@ Registered with the ``cross`` CLI through the entry-point group ``cross.commands
 (:func:`register`), and runnable as ``python -m sim_bridge.experiment`` with the same options.
 A bad option prints one ``error:`` line and exits with code 2; Ctrl-C stops the running launch,
 keeps every finished trial and still writes the report of what is in (exit code 130).
+
+Registering imports nothing beyond ``argparse``: every ``cross`` command builds its parser with
+the registered subcommands, and must not pay for (or import) the simulator's side.
 """
 
 from __future__ import annotations
@@ -15,15 +18,6 @@ import time
 from pathlib import Path
 from typing import Sequence
 
-import msgspec
-
-from cross.compose import ComposeError, load
-from cross.config import ConfigError
-from cross.shutdown import Shutdown
-from sim_bridge.experiment import report
-from sim_bridge.experiment.results import TrialRecord, load_records
-from sim_bridge.experiment.run import Plan, Runner, done
-from sim_bridge.scenario import ScenarioError, load_scenario
 
 STRATEGIES = ("qcbr", "metric", "reactive")
 DEFAULT_COMPOSE = Path("compose/match.toml")
@@ -78,8 +72,14 @@ def register(subparsers) -> None:
     p.set_defaults(run=run)
 
 
-def plan_of(args: argparse.Namespace) -> Plan:
-    """The plan the options describe; raises ConfigError (one line) for a bad value."""
+def plan_of(args: argparse.Namespace):
+    """The :class:`~sim_bridge.experiment.run.Plan` the options describe; raises ConfigError,
+    ComposeError or ScenarioError (one line) for a bad value."""
+    from cross.compose import load
+    from cross.config import ConfigError
+    from sim_bridge.experiment.run import Plan
+    from sim_bridge.scenario import load_scenario
+
     unknown = [s for s in args.strategies if s not in STRATEGIES]
     if unknown:
         raise ConfigError(f"--strategies: unknown {', '.join(unknown)}; expected some of {','.join(STRATEGIES)}")
@@ -116,8 +116,17 @@ def _commit() -> str:
 
 def run(args: argparse.Namespace) -> int:
     """``cross experiment``; returns the exit code."""
+    import msgspec
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from cross.compose import ComposeError
+    from cross.config import ConfigError
+    from cross.shutdown import Shutdown
+    from sim_bridge.experiment import report
+    from sim_bridge.experiment.results import load_records
+    from sim_bridge.experiment.run import Runner, done
+    from sim_bridge.scenario import ScenarioError
 
     try:
         plan = plan_of(args)
@@ -130,7 +139,7 @@ def run(args: argparse.Namespace) -> int:
                   console=console) as progress:
         task = progress.add_task("starting", total=None)
 
-        def on_trial(record: TrialRecord) -> None:
+        def on_trial(record) -> None:
             progress.advance(task)
 
         def on_cell(cell) -> None:

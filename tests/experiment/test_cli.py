@@ -62,3 +62,12 @@ def test_register_adds_the_same_command_to_cross():
                            "--vision-noise", "0.5,1,2", "--single-process"])
     assert args.run is cli.run
     assert (args.trials, args.strategies, args.vision_noise, args.single_process) == (3, ["qcbr", "metric"], [0.5, 1.0, 2.0], True)
+
+
+def test_registering_imports_neither_the_simulator_nor_the_runtime():
+    # Every `cross` command loads the registered subcommands: this one must stay light.
+    probe = ("import sys, argparse, sim_bridge.experiment.cli as c; "
+             "c.register(argparse.ArgumentParser().add_subparsers()); "
+             "print(sorted(m for m in ('pybullet', 'zenoh', 'numpy', 'processes', 'matplotlib') if m in sys.modules))")
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=60)
+    assert done.stdout.strip() == "[]", done.stderr

@@ -152,7 +152,11 @@ def run(args: argparse.Namespace) -> int:
             return 2
         progress.update(task, total=runner.planned(),
                         completed=sum(done(runner.log, c, plan) for c in runner.grid))
-        runner.run()
+        try:
+            runner.run()
+        except ConfigError as exc:  # the runner's own session could not open, e.g. its port taken
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
     summary = report.summarise(load_records(plan.out))
     summary["run"] = {"plan": msgspec.to_builtins(plan, enc_hook=str), "commit": _commit(),
                       "finished_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}

@@ -33,6 +33,9 @@ from processes.roles import OncePerTick, only, params_of, same_tick
 _POST_XY = np.array([(x, y) for x, y, _ in GOALPOSTS])
 _POST_SIDE = np.array([side for _, _, side in GOALPOSTS])
 _MARGIN_M = 0.5  # robots may stand a little outside the lines
+# The 3 x 3 block sums of the estimate's grid add the cells in this order after the first two
+# ((-1, -1), (-1, 0)): always the same order, so the same particles give the same estimate.
+_BLOCK_REST = tuple((dx, dy) for dx in (-1, 0, 1) for dy in (-1, 0, 1))[2:]
 
 
 class LocalizationParams(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
@@ -72,6 +75,14 @@ class Localization:
     def __init__(self, team: str, robot: int, params: LocalizationParams | None = None) -> None:
         self.team, self.robot = team, robot
         self.p = params or LocalizationParams()
+        # The estimate's grid: cells of cluster_radius_m over the field and its margin, with an
+        # empty border cell all around.
+        cell = self.p.cluster_radius_m
+        self._grid_x0 = -HALF_LENGTH_M - _MARGIN_M - cell
+        self._grid_y0 = -HALF_WIDTH_M - _MARGIN_M - cell
+        self._grid_shape = (int(math.ceil(-2 * self._grid_x0 / cell)) + 1,
+                            int(math.ceil(-2 * self._grid_y0 / cell)) + 1)
+        self._inv_cell = 1.0 / cell
         self.reset(0)
 
     def reset(self, seed: int, pose: tuple[float, float, float] | None = None) -> None:
@@ -242,30 +253,33 @@ class Localization:
         The cluster is found on a grid of ``cluster_radius_m`` cells: the 3 x 3 block of cells
         holding the most weight, then the particles within the radius of that block's mean.
         """
+        # Called on every step: written for few numpy calls (their overhead, not the arithmetic
+        # on 500 particles, is what costs).
         pts, w = self.particles, self.weights
-        cell = self.p.cluster_radius_m
-        x0, y0 = -HALF_LENGTH_M - _MARGIN_M - cell, -HALF_WIDTH_M - _MARGIN_M - cell
-        nx = int(math.ceil(-2 * x0 / cell)) + 1
-        ny = int(math.ceil(-2 * y0 / cell)) + 1
-        ix = np.clip(((pts[:, 0] - x0) / cell).astype(int), 1, nx - 2)
-        iy = np.clip(((pts[:, 1] - y0) / cell).astype(int), 1, ny - 2)
+        xs, ys = pts[:, 0], pts[:, 1]
+        nx, ny = self._grid_shape
+        ix = ((xs - self._grid_x0) * self._inv_cell).astype(np.intp)
+        iy = ((ys - self._grid_y0) * self._inv_cell).astype(np.intp)
+        np.minimum(np.maximum(ix, 1, out=ix), nx - 2, out=ix)
+        np.minimum(np.maximum(iy, 1, out=iy), ny - 2, out=iy)
         grid = np.bincount(ix * ny + iy, weights=w, minlength=nx * ny).reshape(nx, ny)
         # the border cells are empty (indices clipped to 1 .. n-2), so the 3 x 3 sums need no padding
-        block = sum(grid[1 + dx:nx - 1 + dx, 1 + dy:ny - 1 + dy] for dx in (-1, 0, 1) for dy in (-1, 0, 1))
-        bx, by = np.unravel_index(int(np.argmax(block)), block.shape)
-        bx, by = bx + 1, by + 1
-        in_block = (np.abs(ix - bx) <= 1) & (np.abs(iy - by) <= 1)
-        centre = (w * in_block) @ pts[:, :2] / max(float(w @ in_block), 1e-300)
-        member = ((pts[:, :2] - centre) ** 2).sum(axis=1) <= cell**2
-        wm = w * member
+        block = grid[:-2, :-2] + grid[:-2, 1:-1]
+        for dx, dy in _BLOCK_REST:
+            block += grid[1 + dx:nx - 1 + dx, 1 + dy:ny - 1 + dy]
+        bx, by = divmod(int(np.argmax(block)), ny - 2)
+        in_block = (np.abs(ix - (bx + 1)) <= 1) & (np.abs(iy - (by + 1)) <= 1)
+        cx, cy = (w * in_block) @ pts[:, :2] / max(float(w @ in_block), 1e-300)
+        cell = self.p.cluster_radius_m
+        wm = w * (((xs - cx) ** 2 + (ys - cy) ** 2) <= cell * cell)
         total = float(wm.sum())
         wm = wm / total if total > 0 else w
-        x, y = float(wm @ pts[:, 0]), float(wm @ pts[:, 1])
         sin, cos = np.sin(pts[:, 2]), np.cos(pts[:, 2])
+        x, y = float(wm @ xs), float(wm @ ys)
         theta = math.atan2(float(wm @ sin), float(wm @ cos))
 
-        mean_xy = w @ pts[:, :2]
-        spread_m = math.sqrt(float(w @ ((pts[:, :2] - mean_xy) ** 2).sum(axis=1)))
+        mean_x, mean_y = w @ pts[:, :2]
+        spread_m = math.sqrt(float(w @ ((xs - mean_x) ** 2 + (ys - mean_y) ** 2)))
         resultant = math.hypot(float(w @ sin), float(w @ cos))
         spread_rad = math.sqrt(max(0.0, -2.0 * math.log(max(resultant, 1e-12))))
         return Pose(tick=self.tick, x_m=x, y_m=y, theta_rad=theta,

@@ -1,0 +1,223 @@
+"""``python -m processes bench [--json]``: how fast a whole match runs, and how late its commands are.
+
+One seeded trial of ``compose/match.toml`` (the simulator, two blue attackers, the red goalkeeper
+and defender: 24 role processes, lockstep) is played through ``cross launch`` twice in the same
+run: every role in its own process, then ``--single-process``. A probe session on the launch's hub
+hears every clock beat, camera frame and command:
+
+- ``multi_process_realtime_factor``, ``single_process_realtime_factor``: simulated seconds per
+  wall-clock second, from the first beat after start-up (tick 1) to the last one;
+- ``camera_to_command_ms``: per robot and tick, from the bridge's stamp on the camera frame to the
+  control role's stamp on the command for the same tick (p50, p95, max), per mode;
+- ``launch_s``: wall time of each launch, split into start-up (until tick 1), play and stop (last
+  beat until the manager exited);
+- ``cpu_s_per_sim_s``: CPU seconds that the launch's processes (manager, bridge, roles) used per
+  simulated second while playing, read from ``/proc``; ``cpu_bound_realtime_factor`` is what
+  that CPU would allow on this machine's cores if nothing else ran (an upper bound: it ignores
+  the waits of the lockstep chain).
+
+The figures of one run are comparable with each other; the load average is printed beside them
+because the two cores are shared, and on a loaded machine the CPU figures are the steadier ones.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import queue
+import socket
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import zenoh
+
+from cross import keys
+from cross.codec import Decoder
+from cross.config import SessionConfig
+from cross.messages import Camera, Clock, Command
+from cross.session import open_session
+
+MATCH = Path(__file__).resolve().parent.parent / "compose" / "match.toml"
+_LAUNCH_TIMEOUT_S = 600.0
+_COMMANDS = "cross/*/*/control/command"
+_CPU_SAMPLE_S = 0.5
+_CLOCK_TICKS_PER_S = os.sysconf("SC_CLK_TCK")
+_CAMERAS = "cross/sim/*/*/camera"
+
+
+def _free_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+@dataclass
+class _Heard:
+    """What the probe heard of one launch, in arrival order."""
+
+    beats: list[tuple[float, Clock]] = field(default_factory=list)
+    cpu: list[tuple[float, float]] = field(default_factory=list)  # (sim time, launch CPU seconds)
+    camera_ns: dict[tuple[str, int], int] = field(default_factory=dict)  # (robot, tick) -> stamp
+    latencies_ms: list[float] = field(default_factory=list)
+    answered: set[tuple[str, int]] = field(default_factory=set)
+
+    def take(self, arrived: float, sample: zenoh.Sample, decoder: Decoder) -> None:
+        key = str(sample.key_expr)
+        parts = key.split("/")
+        payload, encoding = sample.payload.to_bytes(), str(sample.encoding)
+        if key == keys.SIM_CLOCK:
+            clock = decoder.decode(key, payload, Clock, encoding)
+            if clock is not None:
+                self.beats.append((arrived, clock))
+        elif parts[1] == "sim":
+            camera = decoder.decode(key, payload, Camera, encoding)
+            # The bridge re-publishes the first tick during start-up: the first frame counts.
+            if camera is not None:
+                self.camera_ns.setdefault((f"{parts[2]}/{parts[3]}", camera.tick), camera.stamp_ns)
+        else:
+            command = decoder.decode(key, payload, Command, encoding)
+            robot = f"{parts[1]}/{parts[2]}"
+            if command is None or (robot, command.tick) in self.answered:
+                return
+            seen = self.camera_ns.get((robot, command.tick))
+            if seen is not None and command.tick >= 1:
+                self.answered.add((robot, command.tick))
+                self.latencies_ms.append((command.stamp_ns - seen) / 1e6)
+
+
+def tree_cpu_s(root: int) -> float:
+    """User and system CPU seconds of ``root`` and of every live process descended from it."""
+    parents, cpu = {}, {}
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            text = stat.read_text()
+        except OSError:  # exited meanwhile
+            continue
+        fields = text[text.rindex(")") + 2:].split()  # after "pid (comm) "
+        pid = int(stat.parent.name)
+        parents[pid] = int(fields[1])
+        cpu[pid] = (int(fields[11]) + int(fields[12])) / _CLOCK_TICKS_PER_S
+    children: dict[int, list[int]] = {}
+    for pid, parent in parents.items():
+        children.setdefault(parent, []).append(pid)
+    total, todo = 0.0, [root]
+    while todo:
+        pid = todo.pop()
+        total += cpu.get(pid, 0.0)
+        todo.extend(children.get(pid, ()))
+    return total
+
+
+def _percentiles(values: list[float]) -> dict[str, float]:
+    if not values:
+        return {"p50": float("nan"), "p95": float("nan"), "max": float("nan"), "count": 0}
+    ordered = sorted(values)
+    p95 = ordered[min(len(ordered) - 1, int(round(0.95 * (len(ordered) - 1))))]
+    return {"p50": round(statistics.median(ordered), 2), "p95": round(p95, 2),
+            "max": round(ordered[-1], 2), "count": len(ordered)}
+
+
+def play(seed: int, trial: int, single_process: bool, sets: Sequence[str] = (), compose: Path = MATCH) -> dict:
+    """One launch of ``compose`` playing trial ``trial`` of ``seed`` (with the ``cross launch --set``
+    overrides ``sets``); its figures."""
+    port = _free_port()
+    hub = f"tcp/127.0.0.1:{port}"
+    command = [sys.executable, "-m", "cross.cli", "launch", str(compose),
+               "--set", f'zenoh.listen=["{hub}"]', "--set", "trials=1",
+               "--set", f"sim.seed={seed}", "--set", f"sim.first_trial={trial}",
+               "--set", f'run.folder="{os.environ.get("TMPDIR", "/tmp")}/processes-bench"']
+    for item in sets:
+        command += ["--set", item]
+    if single_process:
+        command.append("--single-process")
+    inbox: queue.SimpleQueue = queue.SimpleQueue()
+    heard, decoder = _Heard(), Decoder()
+    started = time.monotonic()
+    next_cpu_sample = started
+    errors = tempfile.TemporaryFile("w+")
+    proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=errors, text=True)
+    # The probe connects to the launch's hub, retrying until the manager listens.
+    with open_session(SessionConfig(connect=[hub])) as session:
+        subscribers = [session.declare_subscriber(expr, lambda s: inbox.put((time.monotonic(), s)))
+                       for expr in (keys.SIM_CLOCK, _CAMERAS, _COMMANDS)]
+        while proc.poll() is None and time.monotonic() - started < _LAUNCH_TIMEOUT_S:
+            try:
+                heard.take(*inbox.get(timeout=0.1), decoder)
+            except queue.Empty:
+                continue
+            if heard.beats and heard.beats[-1][1].tick >= 1 and time.monotonic() >= next_cpu_sample:
+                heard.cpu.append((heard.beats[-1][1].sim_time_s, tree_cpu_s(proc.pid)))
+                next_cpu_sample = time.monotonic() + _CPU_SAMPLE_S
+        for subscriber in subscribers:
+            subscriber.undeclare()
+    while not inbox.empty():
+        heard.take(*inbox.get_nowait(), decoder)
+    if proc.poll() is None:
+        proc.terminate()
+    stdout, _ = proc.communicate(timeout=60)
+    ended = time.monotonic()
+    results = [json.loads(line) for line in stdout.splitlines() if line.startswith("{")]
+    playing = [(at, clock) for at, clock in heard.beats if clock.tick >= 1]
+    if proc.returncode != 0 or len(results) != 1 or len(playing) < 2 or len(heard.cpu) < 2:
+        errors.seek(0)
+        last_lines = errors.read().splitlines()[-5:]
+        raise RuntimeError(f"launch {' '.join(command)} failed: exit {proc.returncode}, results {results}, "
+                           f"stderr ends: {last_lines}")
+    errors.close()
+    (first_at, first), (last_at, last) = playing[0], playing[-1]
+    (sim_from, cpu_from), (sim_to, cpu_to) = heard.cpu[0], heard.cpu[-1]
+    cpu_per_sim = (cpu_to - cpu_from) / (sim_to - sim_from)
+    return {
+        "cpu_s_per_sim_s": round(cpu_per_sim, 3),
+        "cpu_bound_realtime_factor": round((os.cpu_count() or 1) / cpu_per_sim, 1),
+        "realtime_factor": round((last.sim_time_s - first.sim_time_s) / (last_at - first_at), 2),
+        "camera_to_command_ms": _percentiles(heard.latencies_ms),
+        "launch_s": {"startup": round(first_at - started, 2), "play": round(last_at - first_at, 2),
+                     "stop": round(ended - last_at, 2), "total": round(ended - started, 2)},
+        "result": results[0],
+    }
+
+
+def bench(seed: int, trial: int, sets: Sequence[str] = ()) -> dict:
+    """Both modes on the same seeded trial, one after the other."""
+    multi = play(seed, trial, False, sets)
+    single = play(seed, trial, True, sets)
+    return {
+        "multi_process_realtime_factor": multi["realtime_factor"],
+        "single_process_realtime_factor": single["realtime_factor"],
+        "camera_to_command_ms": multi["camera_to_command_ms"],
+        "single_process_camera_to_command_ms": single["camera_to_command_ms"],
+        "launch_s": {"multi_process": multi["launch_s"], "single_process": single["launch_s"]},
+        "cpu_s_per_sim_s": {"multi_process": multi["cpu_s_per_sim_s"], "single_process": single["cpu_s_per_sim_s"]},
+        "cpu_bound_realtime_factor": {"multi_process": multi["cpu_bound_realtime_factor"],
+                                      "single_process": single["cpu_bound_realtime_factor"]},
+        "same_outcome": (multi["result"]["outcome"], multi["result"]["t_outcome_s"])
+                        == (single["result"]["outcome"], single["result"]["t_outcome_s"]),
+        "trial": {k: multi["result"][k] for k in ("scenario", "seed", "trial", "outcome", "t_outcome_s")},
+        "sets": list(sets),
+        "load_average": [round(x, 2) for x in os.getloadavg()],
+        "cpus": os.cpu_count(),
+    }
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Adds ``bench`` to a parser's subcommands."""
+    p = subparsers.add_parser("bench", help="match speed in both modes and camera-to-command latency")
+    p.add_argument("--json", action="store_true", help="one line of JSON")
+    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--trial", type=int, default=0)
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="a cross launch override for both launches, e.g. zenoh.node_mode=client")
+    p.set_defaults(run=lambda args: _print(bench(args.seed, args.trial, args.set), args.json))
+
+
+def _print(figures: dict, one_line: bool) -> int:
+    print(json.dumps(figures) if one_line else json.dumps(figures, indent=2))
+    return 0

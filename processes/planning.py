@@ -54,8 +54,11 @@ class PlanningParams(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     kick_align_tolerance_rad: float = math.radians(35.0)  # aim this far off the heading: still kick
     approach_cone_rad: float = math.radians(25.0)  # come at the ball this far off the aim line
     kick_speed_mps: float = 4.0
-    pass_speed_per_m: float = 0.85  # the simulated ball rolls about 3.6 m from 3 m/s
-    pass_speed_min_mps: float = 0.8
+    # The simulated ball slows at about 1.2 m/s² (it rolls 0.4, 3.7 and 6.7 m from 1, 3 and 4 m/s),
+    # so a pass reaching d metres needs sqrt(2·1.2·(d + overshoot)): still rolling on arrival.
+    ball_deceleration_mps2: float = 1.2
+    pass_overshoot_m: float = 0.4
+    pass_speed_min_mps: float = 1.0
     ball_clearance_m: float = 0.3  # keep off the ball while going round it
     obstacle_influence_m: float = 0.9
     obstacle_radius_m: float = 0.3  # two robot radii and a margin
@@ -172,8 +175,7 @@ class Planning:
         in_zone = (abs(ball_distance - self.p.kick_distance_m) <= self.p.kick_tolerance_m
                    and abs(ball_bearing) <= self.p.kick_bearing_tolerance_rad)
         if in_zone and kind != "dribble" and abs(aim_heading) <= self.p.kick_align_tolerance_rad:
-            speed = (self.p.kick_speed_mps if kind == "kick"
-                     else max(self.p.pass_speed_min_mps, self.p.pass_speed_per_m * aim_distance))
+            speed = self.p.kick_speed_mps if kind == "kick" else self._pass_speed(aim_distance)
             return Motion(kick_speed_mps=min(speed, self.p.kick_speed_mps), kick_direction_rad=aim_heading)
         if in_zone and kind == "dribble" and abs(aim_heading) <= self.p.face_tolerance_rad * 2:
             return Motion(vx_mps=self.p.walk_speed_mps * 0.5, omega_rps=self.p.turn_gain * aim_heading)
@@ -194,6 +196,11 @@ class Planning:
         blockers = obstacles if behind or near_spot else obstacles + [(*ball, self.p.ball_clearance_m)]
         direction = self._avoid(spot, blockers)
         return self._go(direction, spot_distance, heading=heading if spot_distance < 0.5 else None)
+
+    def _pass_speed(self, distance_m: float) -> float:
+        """The kick speed that rolls the ball ``distance_m`` and a little past (see the params)."""
+        needed = math.sqrt(2 * self.p.ball_deceleration_mps2 * (distance_m + self.p.pass_overshoot_m))
+        return max(self.p.pass_speed_min_mps, needed)
 
     def _avoid(self, goal: tuple[float, float],
                obstacles: list[tuple[float, float, float]]) -> tuple[float, float]:

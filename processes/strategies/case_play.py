@@ -1,12 +1,14 @@
 """The coordinator and executor behaviour that Q-CBR and the metric method share.
 
 The coordinator retrieves every ``retrieve_every_s`` (how, is the subclass's :meth:`retrieve`)
-and keeps the play in between, and also when a retrieval names the play under way again; it plays the ball action of the case, holding a pass (waiting at
-the ball) until the receiver is near its point, the play has lasted ``pass_wait_s`` or an
-opponent comes within ``pass_pressure_m`` of the ball. A
-retrieval without a candidate falls back to the reactive play, teammates told to wait. Executors
-follow the coordinator's latest assignment (:func:`team_play.next_action`); robots without one
-stand and watch the ball.
+and keeps the play in between. A new retrieval replaces the play under way only if it names
+another play and the ball has moved (``replan_ball_moved_m``) or the play has lasted
+``play_max_s``: walking to the ball changes what the coordinator sees, not the play. The
+coordinator plays the ball action of the case, holding a pass (waiting at the ball) until the
+receiver is near its point, the play has lasted ``pass_wait_s`` or an opponent comes within
+``pass_pressure_m`` of the ball. A retrieval without a candidate falls back to the reactive
+play, teammates told to wait. Executors follow the coordinator's latest assignment
+(:func:`team_play.next_action`); robots without one stand and watch the ball.
 """
 
 from __future__ import annotations
@@ -30,6 +32,8 @@ class CasePlayParams(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     pass_ready_m: float = 0.5  # pass once the receiver is this close to its point ...
     pass_wait_s: float = 3.0  # ... or once the play is this old ...
     pass_pressure_m: float = 1.2  # ... or at once when an opponent is this close to the ball
+    replan_ball_moved_m: float = 0.5  # a play goes on until the ball has moved this far ...
+    play_max_s: float = 8.0  # ... or for this long; a retrieval of another play waits till then
     period_s: float = 0.05
     situations: str = ""  # another authored list instead of the shipped one
 
@@ -45,6 +49,7 @@ class Play:
     assignments: list[Assignment]
     fallback: bool = False
     receivers: dict[tuple[float, float], int] = field(default_factory=dict)
+    ball_field: tuple[float, float] | None = None  # where the ball was when the play began
 
 
 class CasePlayer(ABC):
@@ -87,7 +92,8 @@ class CasePlayer(ABC):
         if self.play is None or s.tick - self.retrieved_tick >= self.every_ticks:
             found, record = self.retrieve(s, ball)
             self.retrieved_tick = s.tick
-            if not _same_play(self.play, found):
+            if not (_same_play(self.play, found) or self._play_goes_on(s)):
+                found.ball_field = s.ball_field()
                 self.play = found
         play = self.play
         if play.fallback:
@@ -98,6 +104,15 @@ class CasePlayer(ABC):
                 chosen = Action(action="walk_to", target="ball")  # wait at the ball for the run
         return Intent(strategy=self.name, action=chosen, case=play.case, retrieval=record,
                       assignments=play.assignments)
+
+    def _play_goes_on(self, s: Situation) -> bool:
+        """Whether the play under way is still the one to play: the coordinator's own walk to the
+        ball changes what it sees, but not the play, until the ball moves or the play grows old."""
+        play, ball = self.play, s.ball_field()
+        if play is None or play.fallback or play.ball_field is None or ball is None:
+            return False
+        return (s.tick - play.tick < round(self.p.play_max_s / self.p.period_s)
+                and math.dist(ball, play.ball_field) < self.p.replan_ball_moved_m)
 
     def _receiver_ready(self, s: Situation, play: Play, chosen: Action) -> bool:
         if s.tick - play.tick >= round(self.p.pass_wait_s / self.p.period_s):

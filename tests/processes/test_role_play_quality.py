@@ -88,3 +88,21 @@ def test_a_retrieval_of_the_play_under_way_keeps_the_runs_it_gave(strategy) -> N
     again = player.decide(moved)
     assert again.retrieval is not None and play_of(again.retrieval.case) == play_of(first.case)
     assert again.assignments == first.assignments
+
+
+@pytest.mark.parametrize("distance_m", [0.8, 2.0, 3.5])
+def test_a_pass_reaches_its_receiver_on_the_real_pitch_and_rolls_on_a_little(distance_m) -> None:
+    from sim_bridge.constants import PHYSICS_HZ
+    from sim_bridge.world import World
+
+    speed = Planning("blue")._pass_speed(distance_m)
+    world = World()
+    try:
+        world.place_ball(-3.0, 0.0)
+        world.roll_ball(speed, 0.0)
+        for _ in range(PHYSICS_HZ * 10):  # 10 s: long after it has stopped
+            world.step()
+        rolled = world.ball_sample().x_m + 3.0
+    finally:
+        world.close()
+    assert distance_m < rolled < distance_m + 1.0

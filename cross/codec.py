@@ -4,19 +4,16 @@ A payload that fails to decode (bad bytes, wrong schema, invalid field) is count
 logged the first time for its key and then at most once per :data:`LOG_EVERY_S` per key, and
 dropped: :meth:`Decoder.decode` returns None, and the process lives on.
 
-A message with a NaN in any float field, or an infinity in a field whose default is finite, is
-refused the same way: one such value would poison a filter, a pose or a physics body for good.
-(A field whose default is infinite, like ``TeamState.ball_distance_m``, uses +inf for
-"unknown", so infinities are its values.)
+A message with a NaN or an infinity in a float field is refused the same way: the message types
+declare their floats finite (:data:`cross.messages.Finite`), so msgspec rejects them while
+decoding. (``TeamState.ball_distance_m`` uses +inf for "unknown", so it allows +inf, never NaN.)
 """
 
 from __future__ import annotations
 
 import functools
 import logging
-import math
 import time
-import typing
 from typing import TypeVar
 
 import msgspec
@@ -54,51 +51,6 @@ def _decoder_for(cls: type[M]) -> msgspec.msgpack.Decoder[M]:
     return msgspec.msgpack.Decoder(cls)
 
 
-def _may_hold_floats(annotation: object) -> bool:
-    if annotation is float or (isinstance(annotation, type) and issubclass(annotation, msgspec.Struct)):
-        return True
-    return any(_may_hold_floats(arg) for arg in typing.get_args(annotation))
-
-
-@functools.cache
-def _float_fields(cls: type) -> tuple[tuple[str, bool], ...]:
-    """The fields of a Struct type that may hold floats, each with whether it may be infinite
-    (its default is)."""
-    return tuple(
-        (f.name, isinstance(f.default, float) and math.isinf(f.default))
-        for f in msgspec.structs.fields(cls) if _may_hold_floats(f.type)
-    )
-
-
-def _finite(value: object, may_be_infinite: bool = False) -> bool:
-    """Whether every float in ``value`` is a number, and finite unless infinities are allowed."""
-    if isinstance(value, float):
-        return value == value and (may_be_infinite or value - value == 0.0)  # NaN != NaN; inf - inf is NaN
-    if isinstance(value, msgspec.Struct):
-        return all(_finite(getattr(value, name), infinite) for name, infinite in _float_fields(type(value)))
-    if isinstance(value, (list, tuple)):
-        return all(_finite(item) for item in value)
-    if isinstance(value, dict):
-        return all(_finite(item) for item in value.values())
-    return True
-
-
-def _non_finite_path(value: object, path: str = "$", may_be_infinite: bool = False) -> str:
-    """The path of the first float that :func:`_finite` refuses (call it only when it does)."""
-    if isinstance(value, msgspec.Struct):
-        items = [(f"{path}.{n}", getattr(value, n), infinite) for n, infinite in _float_fields(type(value))]
-    elif isinstance(value, (list, tuple)):
-        items = [(f"{path}[{i}]", item, False) for i, item in enumerate(value)]
-    elif isinstance(value, dict):
-        items = [(f"{path}[{k!r}]", item, False) for k, item in value.items()]
-    else:
-        return path
-    for where, item, allowed in items:
-        if not _finite(item, allowed):
-            return _non_finite_path(item, where, allowed)
-    return path
-
-
 class Decoder:
     """Decodes payloads into messages and keeps the per-key count of failures."""
 
@@ -128,9 +80,6 @@ class Decoder:
             msg = _decoder_for(cls).decode(payload)
         except msgspec.DecodeError as exc:  # ValidationError is a DecodeError
             self._fail(key, f"{cls.__name__}: {exc}")
-            return None
-        if not _finite(msg):
-            self._fail(key, f"{cls.__name__}: not a finite number - at `{_non_finite_path(msg)}`")
             return None
         return msg
 

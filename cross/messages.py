@@ -18,11 +18,18 @@ an incompatible change.
 
 from __future__ import annotations
 
-from typing import ClassVar, Literal
+import sys
+from typing import Annotated, ClassVar, Literal
 
 import msgspec
 
 ENCODING = "application/msgpack"
+
+# Every float on the wire is finite: the decoder refuses NaN and infinities (in C, at no cost),
+# since one such value would poison a filter, a pose or a physics body for good. A distance that
+# may be unknown is the one exception: it allows +inf, never NaN or a negative value.
+Finite = Annotated[float, msgspec.Meta(ge=-sys.float_info.max, le=sys.float_info.max)]
+Distance = Annotated[float, msgspec.Meta(ge=0.0)]
 
 
 class Message(msgspec.Struct, kw_only=True):
@@ -44,8 +51,8 @@ def schema_of(cls: type[Message]) -> str:
 class Clock(Message):
     """``cross/sim/clock``: one simulation tick has been published (lockstep beat)."""
 
-    sim_time_s: float
-    dt_s: float
+    sim_time_s: Finite
+    dt_s: Finite
     trial: int = 0
     mode: Literal["lockstep", "realtime"] = "lockstep"
 
@@ -57,8 +64,8 @@ class Detection(msgspec.Struct, kw_only=True):
     """One object the camera saw, in the camera frame."""
 
     kind: Kind
-    bearing_rad: float
-    distance_m: float
+    bearing_rad: Finite
+    distance_m: Finite
     team: str = ""  # robots only: team colour
     side: int = 0  # goalposts only: +1 left post, -1 right post as seen from the field centre
 
@@ -66,25 +73,25 @@ class Detection(msgspec.Struct, kw_only=True):
 class Camera(Message):
     """``cross/sim/<team>/<robot>/camera``: the detections of one camera frame."""
 
-    head_pan_rad: float
-    head_tilt_rad: float
+    head_pan_rad: Finite
+    head_tilt_rad: Finite
     detections: list[Detection] = []
 
 
 class Imu(Message):
     """``cross/sim/<team>/<robot>/imu``."""
 
-    yaw_rad: float  # in the odometry frame (gyro-integrated)
-    gyro_z_rps: float
+    yaw_rad: Finite  # in the odometry frame (gyro-integrated)
+    gyro_z_rps: Finite
     fallen: bool = False
 
 
 class Odometry(Message):
     """``cross/sim/<team>/<robot>/odometry``: dead-reckoned pose in the odometry frame, with drift."""
 
-    x_m: float
-    y_m: float
-    theta_rad: float
+    x_m: Finite
+    y_m: Finite
+    theta_rad: Finite
 
 
 class Referee(Message):
@@ -95,7 +102,7 @@ class Referee(Message):
     seed: int = 0
     trial: int = 0
     outcome: Literal["", "goal", "out", "blocked", "timeout", "aborted"] = ""
-    t_outcome_s: float = 0.0
+    t_outcome_s: Finite = 0.0
     attacking_team: str = "blue"
     # Nominal kick-off placements (field frame), as a referee places robots by hand: roles may use
     # them to initialise localization at a trial's start. The actual poses are perturbed.
@@ -103,25 +110,25 @@ class Referee(Message):
 
 
 class BallState(msgspec.Struct, kw_only=True):
-    x_m: float
-    y_m: float
-    vx_mps: float = 0.0
-    vy_mps: float = 0.0
+    x_m: Finite
+    y_m: Finite
+    vx_mps: Finite = 0.0
+    vy_mps: Finite = 0.0
 
 
 class RobotState(msgspec.Struct, kw_only=True):
     team: str
     robot: int
-    x_m: float
-    y_m: float
-    theta_rad: float
+    x_m: Finite
+    y_m: Finite
+    theta_rad: Finite
     fallen: bool = False
 
 
 class Truth(Message):
     """``cross/sim/truth``: ground truth, field frame. For metrics and viewers only: no role reads it."""
 
-    sim_time_s: float
+    sim_time_s: Finite
     ball: BallState
     robots: list[RobotState] = []
 
@@ -132,8 +139,8 @@ class Truth(Message):
 class Head(Message):
     """``cross/<team>/<robot>/vision/head``: the wanted head angles."""
 
-    pan_rad: float
-    tilt_rad: float = 0.0
+    pan_rad: Finite
+    tilt_rad: Finite = 0.0
 
 
 class Command(Message):
@@ -143,11 +150,11 @@ class Command(Message):
     ``kick_direction_rad`` (robot frame) if it is in the kick zone.
     """
 
-    vx_mps: float = 0.0
-    vy_mps: float = 0.0
-    omega_rps: float = 0.0
-    kick_speed_mps: float = 0.0
-    kick_direction_rad: float = 0.0
+    vx_mps: Finite = 0.0
+    vy_mps: Finite = 0.0
+    omega_rps: Finite = 0.0
+    kick_speed_mps: Finite = 0.0
+    kick_direction_rad: Finite = 0.0
     stand_up: bool = False
 
 
@@ -157,22 +164,22 @@ class Command(Message):
 class BallPercept(msgspec.Struct, kw_only=True):
     """The filtered ball, robot frame."""
 
-    x_m: float
-    y_m: float
-    vx_mps: float = 0.0
-    vy_mps: float = 0.0
-    age_s: float = 0.0  # time since it was last seen
+    x_m: Finite
+    y_m: Finite
+    vx_mps: Finite = 0.0
+    vy_mps: Finite = 0.0
+    age_s: Finite = 0.0  # time since it was last seen
 
 
 class RobotPercept(msgspec.Struct, kw_only=True):
-    x_m: float
-    y_m: float
+    x_m: Finite
+    y_m: Finite
     team: str = ""
 
 
 class GoalpostPercept(msgspec.Struct, kw_only=True):
-    x_m: float
-    y_m: float
+    x_m: Finite
+    y_m: Finite
     side: int = 0
 
 
@@ -182,17 +189,17 @@ class Percepts(Message):
     ball: BallPercept | None = None
     robots: list[RobotPercept] = []
     goalposts: list[GoalpostPercept] = []
-    head_pan_rad: float = 0.0
+    head_pan_rad: Finite = 0.0
 
 
 class Pose(Message):
     """``cross/<team>/<robot>/localization/pose``: field frame estimate and its spread."""
 
-    x_m: float
-    y_m: float
-    theta_rad: float
-    spread_m: float = 0.0
-    spread_rad: float = 0.0
+    x_m: Finite
+    y_m: Finite
+    theta_rad: Finite
+    spread_m: Finite = 0.0
+    spread_rad: Finite = 0.0
 
 
 class Action(msgspec.Struct, kw_only=True, omit_defaults=True):
@@ -201,8 +208,8 @@ class Action(msgspec.Struct, kw_only=True, omit_defaults=True):
 
     action: str
     target: str = ""
-    x_m: float | None = None
-    y_m: float | None = None
+    x_m: Finite | None = None
+    y_m: Finite | None = None
 
 
 class Assignment(msgspec.Struct, kw_only=True):
@@ -211,8 +218,8 @@ class Assignment(msgspec.Struct, kw_only=True):
     robot: int
     case: str
     target: str = ""  # EOPRA_6 label in the executor's frame, e.g. "rf,ft"
-    target_x_m: float | None = None  # field frame, for metric strategies
-    target_y_m: float | None = None
+    target_x_m: Finite | None = None  # field frame, for metric strategies
+    target_y_m: Finite | None = None
     actions: list[Action] = []
 
 
@@ -220,9 +227,9 @@ class RetrievalRecord(msgspec.Struct, kw_only=True):
     """One retrieval, for experiments: which case, how similar, how long it took."""
 
     case: str
-    time_us: float
-    sim: float = 0.0
-    cost: float = 0.0
+    time_us: Finite
+    sim: Finite = 0.0
+    cost: Finite = 0.0
 
 
 class TeamState(Message):
@@ -230,13 +237,13 @@ class TeamState(Message):
 
     team: str
     robot: int
-    x_m: float = 0.0
-    y_m: float = 0.0
-    theta_rad: float = 0.0
+    x_m: Finite = 0.0
+    y_m: Finite = 0.0
+    theta_rad: Finite = 0.0
     ball_seen: bool = False
-    ball_x_m: float = 0.0  # field frame
-    ball_y_m: float = 0.0
-    ball_distance_m: float = float("inf")
+    ball_x_m: Finite = 0.0  # field frame
+    ball_y_m: Finite = 0.0
+    ball_distance_m: Distance = float("inf")
     coordinator: int = -1  # whom this robot believes coordinates
     case: str = ""
     assignments: list[Assignment] = []
@@ -258,11 +265,11 @@ class Intent(Message):
 class Motion(Message):
     """``cross/<team>/<robot>/planning/motion``: desired body motion, robot frame."""
 
-    vx_mps: float = 0.0
-    vy_mps: float = 0.0
-    omega_rps: float = 0.0
-    kick_speed_mps: float = 0.0
-    kick_direction_rad: float = 0.0
+    vx_mps: Finite = 0.0
+    vy_mps: Finite = 0.0
+    omega_rps: Finite = 0.0
+    kick_speed_mps: Finite = 0.0
+    kick_direction_rad: Finite = 0.0
 
 
 # --- supervision --------------------------------------------------------------------------------
@@ -277,8 +284,8 @@ class Heartbeat(Message):
     outputs: int = 0
     decode_errors: int = 0
     steps: int = 0
-    step_us_p50: float = 0.0
-    step_us_max: float = 0.0
+    step_us_p50: Finite = 0.0
+    step_us_max: Finite = 0.0
     retrievals: list[RetrievalRecord] = []
     sync_timeouts: int = 0  # steps taken without every synchronised input, after its deadline
 
@@ -287,10 +294,10 @@ class ProcessStatus(msgspec.Struct, kw_only=True):
     name: str
     pid: int | None
     state: Literal["starting", "running", "backoff", "stopping", "stopped", "exited", "fatal"]
-    uptime_s: float = 0.0
+    uptime_s: Finite = 0.0
     restarts: int = 0
     last_exit: int | None = None
-    heartbeat_age_s: float | None = None
+    heartbeat_age_s: Finite | None = None
 
 
 class Status(Message):

@@ -5,7 +5,7 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
 
-.PHONY: install run test bench clean
+.PHONY: install run test bench faults clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -15,8 +15,10 @@ $(STAMP): pyproject.toml
 
 install: $(STAMP)
 
+# The default experiment: both scenarios x qcbr, metric, reactive x 4 paired trials on the
+# distributed stack (a few minutes); the table is printed and results/default/ keeps the rest.
 run: install
-	$(VENV)/bin/qcbr demo
+	$(VENV)/bin/cross experiment --trials 4 --out results/default
 
 test: install
 	$(PY) -m pytest -n 2 --dist loadgroup
@@ -26,6 +28,10 @@ bench: install
 	$(VENV)/bin/qcbr bench composition --json
 	$(VENV)/bin/cross bench transport --json
 	$(PY) -m sim_bridge bench --json
+
+# The whole fault-injection suite and its table (make test runs a shortened form).
+faults: install
+	$(PY) tests/faults/faults_suite.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache

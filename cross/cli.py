@@ -35,7 +35,7 @@ def _launch(args: argparse.Namespace) -> int:
     from cross import compose, manager
 
     overrides = list(args.set) + (["run.single_process=true"] if args.single_process else [])
-    return manager.launch(compose.load(args.file, overrides))
+    return manager.launch(compose.load(args.file, overrides), json_lines=args.json)
 
 
 def _status(args: argparse.Namespace) -> int:
@@ -92,6 +92,8 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a field by dotted path, e.g. run.mode=realtime, trials=5, blue.strategy=qcbr")
     p.add_argument("--single-process", action="store_true", help="run every role in one process")
+    p.add_argument("--json", action="store_true",
+                   help="print forwarded result lines as JSON objects, one per line (default: key=value text)")
     p.set_defaults(run=_launch)
 
     p = sub.add_parser("status", help="show the processes of running managers")

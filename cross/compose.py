@@ -18,6 +18,8 @@ and presents its own credential: a role its team's, a ``[[process]]`` its ``user
 
 from __future__ import annotations
 
+import copy
+
 import json
 import sys
 import tomllib
@@ -137,6 +139,7 @@ def load(path: str | Path, overrides: list[str] = ()) -> Compose:
         raise ComposeError(f"{path}: not valid TOML: {exc}") from None
     for item in overrides:
         apply_set(doc, item)
+    _interpolate(doc, doc, path)
     try:
         compose = msgspec.convert(doc, Compose)
     except msgspec.ValidationError as exc:
@@ -212,9 +215,18 @@ def apply_set(doc: dict[str, Any], item: str) -> None:
     when it parses (``5``, ``true``, ``[1, 2]``), else as text.
     """
     key, sep, text = item.partition("=")
-    path = [part for part in key.strip().split(".")]
-    if not sep or not all(path):
+    if not sep:
         raise ComposeError(f"--set {item!r}: expected KEY=VALUE with a dotted KEY")
+    value = _value(text.strip())
+    for target, rest in _targets(doc, _path(doc, key, f"--set {item!r}"), item):
+        target[rest] = value
+
+
+def _path(doc: dict[str, Any], key: str, where: str) -> list[str]:
+    """The full path of a dotted key, with the shorthands of :func:`apply_set` expanded."""
+    path = [part for part in key.strip().split(".")]
+    if not all(path):
+        raise ComposeError(f"{where}: expected a dotted KEY")
     teams = {entry.get("team") for entry in doc.get("robots", []) if isinstance(entry, dict)}
     procs = {entry.get("name") for entry in doc.get("process", []) if isinstance(entry, dict)}
     if path[0] not in _SECTIONS:
@@ -224,9 +236,23 @@ def apply_set(doc: dict[str, Any], item: str) -> None:
             path = ["process", path[0], "params", *path[1:]]
         else:
             path = ["params", *path]
-    value = _value(text.strip())
-    for target, rest in _targets(doc, path, item):
-        target[rest] = value
+    return path
+
+
+def _interpolate(doc: dict[str, Any], node: Any, source: Path) -> None:
+    """Replace every string value ``"${KEY}"`` under ``node`` by the value at KEY (a dotted key as
+    ``--set`` takes it), so that one setting can feed another: the simulator tags its results with
+    ``"${blue.strategy}"``. The value is looked up after the overrides, before validation."""
+    items = node.items() if isinstance(node, dict) else enumerate(node) if isinstance(node, list) else ()
+    for k, v in list(items):
+        if isinstance(v, str) and v.startswith("${") and v.endswith("}"):
+            where = f"{source}: {v!r}"
+            found = [t.get(last) for t, last in _targets(copy.deepcopy(doc), _path(doc, v[2:-1], where), where)]
+            if not found or found[0] is None or any(f != found[0] for f in found):
+                raise ComposeError(f"{where}: names no single value")
+            node[k] = found[0]
+        else:
+            _interpolate(doc, v, source)
 
 
 def _targets(node: Any, path: list[str], item: str) -> list[tuple[dict[str, Any], str]]:

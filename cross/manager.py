@@ -13,12 +13,14 @@ per process (appended across restarts) and ``compose.json``, the resolved compos
 
 from __future__ import annotations
 
+import json
 import logging
 import os
 import sys
 import time
 from datetime import datetime, timezone
 from pathlib import Path
+from typing import IO
 
 import msgspec
 import zenoh
@@ -98,9 +100,30 @@ class _Watch:
             query.drop()
 
 
-def launch(compose: Compose) -> int:
+class HumanLines:
+    """Where forwarded stdout goes without ``--json``: a line that is a JSON object (a trial's
+    result) is shown as ``key=value`` pairs, any other line as it is."""
+
+    def __init__(self, out: IO[str]) -> None:
+        self.out = out
+
+    def write(self, line: str) -> None:
+        try:
+            doc = json.loads(line)
+        except ValueError:
+            doc = None
+        if isinstance(doc, dict):
+            line = " ".join(f"{k}={v}" for k, v in doc.items()) + "\n"
+        self.out.write(line)
+
+    def flush(self) -> None:
+        self.out.flush()
+
+
+def launch(compose: Compose, json_lines: bool = False) -> int:
     """Run the launch that ``compose`` describes until SIGINT/SIGTERM or an ``exit_with`` process
-    ends; returns the manager's exit code (0, or the failed ``exit_with`` process's)."""
+    ends; returns the manager's exit code (0, or the failed ``exit_with`` process's). Lines that
+    processes forward go to stdout as they are with ``json_lines``, else in :class:`HumanLines`."""
     shutdown = Shutdown().install()
     name = compose.run.name
     # The hub first: if its port is taken, the launch fails before it writes anything.
@@ -114,7 +137,7 @@ def launch(compose: Compose) -> int:
             "CROSS_MANAGER_PID": str(os.getpid()), "PYTHONUNBUFFERED": "1",
         }
         supervisor = Supervisor(processes(compose), compose.run.restart, folder, env,
-                                compose.run.stop_timeout_s, sys.stdout)
+                                compose.run.stop_timeout_s, sys.stdout if json_lines else HumanLines(sys.stdout))
         watch = _Watch(session, name, supervisor)
         token = session.liveliness().declare_token(keys.manager_liveliness_key(name))
         _log.info("manager %s: run folder %s, hub %s", name, folder, ", ".join(compose.zenoh.listen))

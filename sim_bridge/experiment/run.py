@@ -129,7 +129,7 @@ def launch_command(plan: Plan, cell: Cell, trials: range, hub_port: int, runner_
         sets.append(f"blue.strategy_params.situations={json.dumps(str(cell.situations))}")
     if record_dir is not None:
         sets.append(f"sim.record_dir={json.dumps(str(record_dir))}")
-    command = [sys.executable, "-m", "cross.cli", "launch", str(plan.compose)]
+    command = [sys.executable, "-m", "cross.cli", "launch", str(plan.compose), "--json"]
     for item in sets:
         command += ["--set", item]
     return command + (["--single-process"] if plan.single_process else [])

@@ -99,3 +99,27 @@ def test_the_cli_exits_2_without_a_traceback_for_a_missing_file(tmp_path):
     )
     assert done.returncode == 2
     assert done.stderr == f"error: {tmp_path / 'none.toml'}: no such compose file\n"
+
+
+def test_a_value_can_name_another_setting_which_is_read_after_the_overrides(tmp_path):
+    path = tmp_path / "c.toml"
+    path.write_text(
+        '[[process]]\nname = "sim"\nmodule = "m"\nparams = { tags = { strategy = "${blue.strategy}" } }\n'
+        '[[robots]]\nteam = "blue"\nrobots = [1]\nroles = ["decision"]\nparams = { strategy = "qcbr" }\n'
+    )
+    assert compose.load(path).process[0].params["tags"] == {"strategy": "qcbr"}
+    assert compose.load(path, ["blue.strategy=metric"]).process[0].params["tags"] == {"strategy": "metric"}
+    with pytest.raises(compose.ComposeError, match="names no single value"):
+        compose.load(path, ["sim.tags.other=${red.strategy}"])
+
+
+def test_forwarded_results_are_key_value_text_unless_json_is_asked():
+    import io
+
+    from cross.manager import HumanLines
+
+    out = io.StringIO()
+    lines = HumanLines(out)
+    lines.write('{"trial": 0, "outcome": "goal"}\n')
+    lines.write("not json\n")
+    assert out.getvalue() == "trial=0 outcome=goal\nnot json\n"

@@ -3,8 +3,9 @@
 What an :class:`~cross.messages.Action` asks for, and how its target is read:
 
 - ``walk_to``: go to a target and stop there;
-- ``kick`` / ``pass``: approach the ball, line up behind it towards the target, kick (a pass is as
-  strong as the distance needs; a kick is a full shot);
+- ``kick`` / ``pass``: approach the ball from within a cone around the line to the target, kick as
+  soon as the ball is in the foot's zone and the target within the kick's reach of the heading (a
+  pass is as strong as the distance needs on the real pitch; a kick is a full shot);
 - ``dribble``: approach and line up the same way, then walk through the ball towards the target;
 - ``turn``: turn on the spot to face the target; ``wait``: stand, facing the ball if it is seen;
 - ``search_ball``: turn on the spot (the head scans meanwhile).

@@ -11,7 +11,10 @@ in one process sharing one session. The Role protocol:
   None), ``"fifo"`` (list of the messages since the last step), or ``"sync"`` (a dict
   ``{publisher key: message of tick t - lag}``: before stepping tick ``t`` the shell waits until
   each expected publisher has delivered it, or ``deadline_s`` passes, which is counted in the
-  heartbeat's ``sync_timeouts`` and logged).
+  heartbeat's ``sync_timeouts`` and logged). The parameter ``sync_deadline_s``, when a role's
+  parameters have it, replaces every sync deadline of that role: a launch that must be strictly
+  lockstep on a loaded machine (a determinism test) sets it high, since a step taken at a
+  deadline makes the run depend on timing.
 - ``outputs``: ``{name: Output(key, type)}``.
 - ``trigger``: ``Every(hz)`` (at a rate), or ``OnTick(input)`` (once per message on that input, with
   that message's tick: the lockstep beat; the step sees the triggering message as that input). In
@@ -51,6 +54,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import math
 import os
 import queue
 import statistics
@@ -142,6 +146,7 @@ class _Node:
     def __init__(self, session: zenoh.Session, ctx: RoleContext, role: Role, inbox: queue.SimpleQueue):
         self.ctx, self.role = ctx, role
         self._check(role)
+        self.deadline_s = self._deadlines(role, ctx.params)
         self.decoder = Decoder(logging.getLogger(f"cross.node.{role.name}"))
         self.channels: dict[str, LatestValue | Fifo | Synchronised] = {}
         for name, spec in role.inputs.items():
@@ -188,6 +193,15 @@ class _Node:
         if isinstance(role.trigger, Every) and not role.trigger.hz > 0:
             raise ValueError(f"role {role.name}: rate {role.trigger.hz} Hz is not positive")
 
+    @staticmethod
+    def _deadlines(role: Role, params: Mapping[str, Any]) -> dict[str, float]:
+        override = params.get("sync_deadline_s")
+        if override is not None and (isinstance(override, bool) or not isinstance(override, (int, float))
+                                     or not 0 < override < math.inf):
+            raise ConfigError(f"role {role.name}: params.sync_deadline_s: expected a positive number, got {override!r}")
+        return {name: spec.deadline_s if override is None else float(override)
+                for name, spec in role.inputs.items()}
+
     def _hand_off(self, inbox: queue.SimpleQueue, name: str) -> Callable[[zenoh.Sample], None]:
         def on_sample(sample: zenoh.Sample) -> None:
             inbox.put((self, name, sample))
@@ -219,7 +233,7 @@ class _Node:
             tick, msg, since = self.pending[0]
             waiting = self._waiting_sync(tick)
             if waiting:
-                deadline = since + min(self.role.inputs[name].deadline_s for name in waiting)
+                deadline = since + min(self.deadline_s[name] for name in waiting)
                 if now < deadline:
                     return deadline
                 self.sync_timeouts += 1

@@ -129,7 +129,7 @@ def play(seed: int, trial: int, single_process: bool, sets: Sequence[str] = (), 
     overrides ``sets``); its figures."""
     port = _free_port()
     hub = f"tcp/127.0.0.1:{port}"
-    command = [sys.executable, "-m", "cross.cli", "launch", str(compose),
+    command = [sys.executable, "-m", "cross.cli", "launch", str(compose), "--json",
                "--set", f'zenoh.listen=["{hub}"]', "--set", "trials=1",
                "--set", f"sim.seed={seed}", "--set", f"sim.first_trial={trial}",
                "--set", f'run.folder="{os.environ.get("TMPDIR", "/tmp")}/processes-bench"']

@@ -37,7 +37,7 @@ class Launch:
 def launch_command(compose: Path, port: int, run_folder: Path, *sets: str,
                    single_process: bool = False) -> list[str]:
     """The ``cross launch`` command line of ``compose`` with its hub on ``port``."""
-    command = [sys.executable, "-m", "cross.cli", "launch", str(compose),
+    command = [sys.executable, "-m", "cross.cli", "launch", str(compose), "--json",
                "--set", f'zenoh.listen=["tcp/127.0.0.1:{port}"]', "--set", f'run.folder="{run_folder}"']
     for item in sets:
         command += ["--set", item]

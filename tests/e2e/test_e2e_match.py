@@ -18,6 +18,9 @@ from e2e_launch import DATA, finish, free_port, launch_command, run_launch, trut
 # against the red defender (whatever its outcome, it must be the same in both modes).
 GOAL_TRIAL = ("sim.seed=1", "sim.first_trial=1")
 TWIN_TRIAL = ("sim.seed=1", "sim.first_trial=0")
+# Strictly lockstep even on a loaded machine: no step or tick is ever taken at a deadline (which
+# would make the play depend on timing); a stuck run ends at the test's timeout instead.
+STRICT_LOCKSTEP = ("sync_deadline_s=60", "sim.tick_deadline_s=60")
 
 
 def _only_result(launch) -> dict:
@@ -56,9 +59,10 @@ def test_a_seeded_trial_plays_the_same_in_multi_process_and_single_process_modes
     played = {}
     for mode, single in (("multi", False), ("single", True)):
         record_dir = tmp_path / f"truth-{mode}"
-        launch = run_launch(DATA / "no_goalie.toml", tmp_path / mode, *TWIN_TRIAL,
+        launch = run_launch(DATA / "no_goalie.toml", tmp_path / mode, *TWIN_TRIAL, *STRICT_LOCKSTEP,
                             f'sim.record_dir="{record_dir}"', single_process=single, timeout_s=140.0)
         result = _only_result(launch)
+        assert result["deadline_misses"] == 0, result
         (recording,) = record_dir.glob("truth-*.jsonl")
         played[mode] = (result["outcome"], result["t_outcome_s"], truth_digest(recording))
     assert played["multi"] == played["single"]

@@ -22,7 +22,7 @@ zenoh client session on the match's hub:
   gone), and a new manager on the same compose file and hub takes over (recovery: the time from
   the kill until the new manager runs every process).
 - ``link-down`` (per-robot deployment in network namespaces, secure: every session authenticated,
-  the team hub's access control on): the simulator host (``data/sim_host.toml``) and one host per
+  the team hub's access control on): the simulator host (``compose/sim_host.toml``) and one host per
   robot (``compose/robot.toml``, its own manager), joined by a bridge. The coordinator's link is
   cut for 10 s (``ip link set eth0 down``): ``takeover`` is the time until the other robot
   elects itself (target 3 s), ``rejoin`` the time from the link back until the cut robot's team
@@ -74,7 +74,7 @@ ROBOTS = (1, 2)
 RECOVERY_TARGET_S = {"sigkill": 3.0, "sigstop": 3.0, "bridge-kill": 10.0, "manager-kill": 30.0,
                      "link-down takeover": 3.0, "link-down rejoin": 3.0, "delay-loss": 3.0}
 ROOT = HERE.parents[1]
-SIM_HOST = HERE / "data" / "sim_host.toml"
+SIM_HOST = HERE.parent.parent / "compose" / "sim_host.toml"
 ROBOT_COMPOSE = ROOT / "compose" / "robot.toml"
 HUB_PORT = 7447  # each namespace host has its own network stack: the port is free there
 RELAY_PORT = 17447

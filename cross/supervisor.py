@@ -204,7 +204,10 @@ class Supervisor:
         child.proc.wait()
 
     def stop_all(self) -> None:
-        """Stop every child, last started first: SIGTERM, then SIGKILL after ``stop_timeout_s``."""
+        """Stop every child, last started first: SIGTERM to each in reverse start order, then one
+        shared deadline of ``stop_timeout_s`` for all of them (SIGKILL after it). Waiting for each
+        child in turn would make a launch of many processes slow to stop for no gain."""
+        stopping = []
         for child in reversed(self.children):
             if child.proc is None or child.state not in ("starting", "running"):
                 if child.state == "backoff":
@@ -212,8 +215,11 @@ class Supervisor:
                 continue
             child.state = "stopping"
             self._signal_group(child, signal.SIGTERM)
+            stopping.append(child)
+        deadline = time.monotonic() + self.stop_timeout_s
+        for child in stopping:
             try:
-                child.last_exit = child.proc.wait(self.stop_timeout_s)
+                child.last_exit = child.proc.wait(max(0.0, deadline - time.monotonic()))
             except subprocess.TimeoutExpired:
                 _log.warning("%s: still running %.1f s after SIGTERM: killing it", child.spec.name, self.stop_timeout_s)
                 self._kill(child)

@@ -20,8 +20,13 @@ install: $(STAMP)
 run: install
 	$(VENV)/bin/cross experiment --trials 4 --out results/default
 
+# Two passes: everything in parallel on both cores, then the tests that time recoveries (the
+# manager's restarts, the network namespaces, the fault suite) alone, so that the other tests'
+# load cannot make them miss their deadlines.
+SERIAL_TESTS := tests/cross/test_cross_manager.py tests/netns tests/faults
 test: install
-	$(PY) -m pytest -n 2 --dist loadgroup
+	$(PY) -m pytest -n 2 --dist loadgroup $(addprefix --ignore=,$(SERIAL_TESTS))
+	$(PY) -m pytest $(SERIAL_TESTS)
 
 bench: install
 	$(VENV)/bin/qcbr bench retrieval --json

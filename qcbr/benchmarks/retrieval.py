@@ -73,7 +73,7 @@ def measure(sizes: Sequence[int], queries: int, seed: int, threshold: float) -> 
         cb = CaseBase(cases=full.cases[:n])
         qcbr = Retriever(cb, threshold=threshold)
         metric = MetricRetriever(cb)
-        q_ms, m_ms = _interleaved_median_ms(qcbr.retrieve, metric.retrieve, scenes)
+        q_ms, m_ms = interleaved_median_ms(qcbr.retrieve, metric.retrieve, scenes)
         ref_ms = None
         agree = None
         if n <= REFERENCE_MAX_SIZE:
@@ -97,7 +97,7 @@ def measure(sizes: Sequence[int], queries: int, seed: int, threshold: float) -> 
             "results": results}
 
 
-def _interleaved_median_ms(qcbr: Callable, metric: Callable, scenes: list) -> tuple[float, float]:
+def interleaved_median_ms(qcbr: Callable, metric: Callable, scenes: list) -> tuple[float, float]:
     """Median ms per query of both, timed query by query in turn, so that a change of machine
     load affects both alike."""
     for problem, scene in scenes[:3]:

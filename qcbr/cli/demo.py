@@ -6,11 +6,10 @@ Finishes in a few seconds and explains itself; ``make run`` runs it until the wh
 from __future__ import annotations
 
 import argparse
-import statistics
-import time
 
 import numpy as np
 
+from qcbr.benchmarks.retrieval import interleaved_median_ms
 from qcbr.cases import Case, CaseBase, Kick, Pass, Problem, Solution, Turn, Wait, WalkTo
 from qcbr.generate import generate_casebase, random_scenes
 from qcbr.metric import MetricRetriever
@@ -83,22 +82,10 @@ def run(args: argparse.Namespace) -> int:
     big = generate_casebase(args.size, np.random.default_rng([args.seed, 2]))
     qcbr, metric = Retriever(big), MetricRetriever(big)
     scenes = random_scenes(100, np.random.default_rng([args.seed, 3]))
-    q_ms = _median_ms(qcbr.retrieve, [p for p, _ in scenes])
-    m_ms = _median_ms(metric.retrieve, [s for _, s in scenes])
+    q_ms, m_ms = interleaved_median_ms(qcbr.retrieve, metric.retrieve, scenes)
     say(f"   Q-CBR {q_ms:.3f} ms, metric CBR (Ros et al.) {m_ms:.3f} ms: "
         f"Q-CBR is {m_ms / q_ms:.1f}x faster (the paper reports about 3x)")
     say(f"   Q-CBR packs a case into {qcbr.nbytes / len(big):.1f} bytes of retrieval memory")
     say("\nMore: qcbr retrieve --help, qcbr casebase --help, qcbr bench retrieval --json")
     return 0
-
-
-def _median_ms(fn, items) -> float:
-    for item in items[:3]:
-        fn(item)
-    times = []
-    for item in items:
-        t0 = time.perf_counter_ns()
-        fn(item)
-        times.append(time.perf_counter_ns() - t0)
-    return statistics.median(times) / 1e6
 

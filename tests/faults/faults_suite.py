@@ -142,7 +142,7 @@ class Match:
         self.folder = folder
         self.stderr = open(folder / f"launch-{self.port}-{time.time_ns()}.err", "w")
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "cross.cli", "launch", str(compose), "--set", f'zenoh.listen=["{self.hub}"]',
+            [sys.executable, "-m", "cross.cli", "launch", str(compose), "--json", "--set", f'zenoh.listen=["{self.hub}"]',
              "--set", f'run.folder="{folder}"', "--set", f"trials={ledger.requested}", *overrides],
             stdout=subprocess.PIPE, stderr=self.stderr, text=True, start_new_session=True,
         )
@@ -453,7 +453,7 @@ def deployment(net, folder: Path, cuts: int) -> tuple[list[Outcome], Ledger]:
         return started[-1]
 
     try:
-        sim = start("sim", [sys.executable, "-m", "cross.cli", "launch", str(SIM_HOST), *secure,
+        sim = start("sim", [sys.executable, "-m", "cross.cli", "launch", str(SIM_HOST), "--json", *secure,
                             "--set", f"trials={ledger.requested}", "--set", f'run.folder="{folder / "sim"}"'])
         results: deque[str] = deque()
         threading.Thread(target=lambda: [results.append(line) for line in sim.stdout], daemon=True).start()

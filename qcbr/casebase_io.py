@@ -15,7 +15,7 @@ from __future__ import annotations
 import os
 import re
 import tempfile
-from typing import Any, Optional
+from typing import Any, Optional, TypeVar
 
 import msgspec
 
@@ -33,18 +33,13 @@ class ProblemFile(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
 
 _AT = re.compile(r"^(?P<msg>.*) - at `\$(?P<path>[^`]*)`$", re.S)
 _CASE = re.compile(r"^\.cases\[(?P<i>\d+)\]\.?(?P<field>.*)$")
+T = TypeVar("T")
 _LABEL_HINT = f"REGION,DISTANCE with REGION in {'|'.join(REGIONS)} and DISTANCE in {'|'.join(DISTANCES)}"
 
 
 def load_casebase(path: str) -> CaseBase:
     """Read and validate a case-base file; any problem raises one QcbrError naming file and field."""
-    data = _read(path)
-    try:
-        return msgspec.json.decode(data, type=CaseBase)
-    except msgspec.ValidationError as err:
-        raise QcbrError(f"{path}: {_describe(str(err), data)}") from None
-    except msgspec.DecodeError as err:
-        raise QcbrError(f"{path}: not valid JSON: {err}") from None
+    return _decode(path, CaseBase)
 
 
 def save_casebase(casebase: CaseBase, path: str) -> None:
@@ -72,9 +67,13 @@ def save_casebase(casebase: CaseBase, path: str) -> None:
 
 def load_problem(path: str) -> ProblemFile:
     """Read and validate a problem file ``{"problem": {...}[, "metric": {...}]}``."""
+    return _decode(path, ProblemFile)
+
+
+def _decode(path: str, cls: type[T]) -> T:
     data = _read(path)
     try:
-        return msgspec.json.decode(data, type=ProblemFile)
+        return msgspec.json.decode(data, type=cls)
     except msgspec.ValidationError as err:
         raise QcbrError(f"{path}: {_describe(str(err), data)}") from None
     except msgspec.DecodeError as err:

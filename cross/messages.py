@@ -224,10 +224,16 @@ class Assignment(msgspec.Struct, kw_only=True):
 
 
 class RetrievalRecord(msgspec.Struct, kw_only=True):
-    """One retrieval, for experiments: which case, how similar, how long it took."""
+    """One retrieval, for experiments: which case, how similar, how long it took.
+
+    ``time_us`` is the wall time of the call; ``cpu_us`` the deciding thread's CPU time over it
+    (``CLOCK_THREAD_CPUTIME_ID``), which leaves out the other threads that ran meanwhile (zenoh's
+    callbacks, and in single-process mode the other roles). 0 for a record written without it.
+    """
 
     case: str
     time_us: Finite
+    cpu_us: Finite = 0.0
     sim: Finite = 0.0
     cost: Finite = 0.0
 

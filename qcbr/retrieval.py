@@ -22,14 +22,20 @@ scored, by one lookup per unit in a table of distances built for this query. Dis
 groups whose CostQ alone exceeds the threshold are never read, and the scan stops as soon as
 ``top`` candidates are ranked. The visit order depends on the problem's teammates only, so a
 retriever keeps it for the last :data:`SCHEDULE_CACHE` teammate-label combinations.
+
+A block of at most :data:`SCAN_MAX_ROWS` rows (a hand-authored case base, like the team's) is
+scored by a plain scan over Python columns of label indices instead: a few dozen numpy calls cost
+more than the whole scan there, above all when the caches are cold, as in a robot's decision step
+between everything else it does.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cached_property, lru_cache
 from itertools import combinations, permutations
+from operator import add
 from typing import Optional
 
 import msgspec
@@ -54,6 +60,9 @@ BATCH_MIN_ROWS = 64
 ONE_PASS_MAX_ROWS = 1024
 #: How many teammate-label combinations a retriever keeps the visit order of.
 SCHEDULE_CACHE = 128
+#: Blocks of at most this many rows are scored by a Python scan (see the module docstring);
+#: chosen by measurement with cold caches.
+SCAN_MAX_ROWS = 128
 
 
 class Ranked(msgspec.Struct, frozen=True):
@@ -167,9 +176,14 @@ class Retriever:
             return fallback(problem)
         plan = self._plans[problem.shape]
         li = LABEL_INDEX
-        batches = plan.schedule(tuple(li[t] for t in problem.teammates))
-        tables = plan.tables(li[problem.ball], [li[o] for o in problem.opponents])
-        ranked = _rank(block, batches, tables, plan.limit, max(self.top, 1))
+        mates = tuple(li[t] for t in problem.teammates)
+        opponents = [li[o] for o in problem.opponents]
+        if block.size <= SCAN_MAX_ROWS:
+            ranked = plan.scan(mates, li[problem.ball], opponents, max(self.top, 1))
+        else:
+            batches = plan.schedule(mates)
+            tables = plan.tables(li[problem.ball], opponents)
+            ranked = _rank(block, batches, tables, plan.limit, max(self.top, 1))
         if not ranked:
             return fallback(problem)
         cases = self.casebase.cases
@@ -191,6 +205,9 @@ class _Plan:
         v = block.teammates
         self.mate_perms = ([tuple(range(v))] if matching == "fixed" or v == 0
                            else list(permutations(range(v))))
+        k = block.opponents
+        self.opp_perms = ([tuple(range(k))] if matching == "fixed" or k == 0
+                          else list(permutations(range(k))))
         self.fold = matching == "best"
         # A share gives each unit the problem opponents it holds. Under ``best`` matching a unit's
         # table already takes the minimum over the orders of its opponents (see _pair_tables), so
@@ -201,6 +218,8 @@ class _Plan:
         else:
             self.shares = _shares(list(range(block.opponents)), [len(s) for s in opp_slots])
         self.has_ball = [0 in unit for unit in block.units]
+        if block.size <= SCAN_MAX_ROWS:
+            self.columns  # built now, not in the first decision  # noqa: B018
         # The visit order depends only on the teammates' labels, which change slowly between the
         # retrievals of a robot: keep the last few.
         self.schedule = lru_cache(maxsize=SCHEDULE_CACHE)(self._schedule)
@@ -255,6 +274,42 @@ class _Plan:
             best = total if best is None else np.minimum(best, total)
         return best
 
+    @cached_property
+    def columns(self) -> tuple[list[int], list[list[list[int]]], list[list[int]], list[list[list[int]]]]:
+        """The block in case-base order for :meth:`scan`: the case indices, then per teammate
+        slot, for the ball, and per opponent slot, the distance of every label to that slot of
+        every row (``table[label][row]``, Python lists)."""
+        block = self.block
+        by_case = np.argsort(block.order, kind="stable")
+        group = np.repeat(np.arange(len(block.group_labels)), np.diff(block.group_start))[by_case]
+        labels = [block.group_labels[group, s] for s in range(block.teammates)]
+        rest: list[np.ndarray] = [np.empty(0)] * (1 + block.opponents)
+        for unit, codes in zip(block.units, block.unit_codes):
+            code = codes[by_case].astype(np.int64)
+            for s in reversed(unit):
+                rest[s] = code % N_LABELS
+                code //= N_LABELS
+        d = distance_matrix()
+
+        def table(slot: np.ndarray) -> list[list[int]]:
+            return d[:, slot].tolist()
+
+        return (block.order[by_case].tolist(), [table(x) for x in labels], table(rest[0]),
+                [table(x) for x in rest[1:]])
+
+    def scan(self, mates: tuple[int, ...], ball: int, opponents: list[int],
+             need: int) -> list[tuple[int, int, int]]:
+        """What :func:`_rank` gives, by one pass over :attr:`columns`: the best ``need``
+        (dist, case index, cost) within the limit, ranked by CostQ, DistQ, case-base order."""
+        index, mate_tables, ball_table, opp_tables = self.columns
+        cost = _best_sum(self.mate_perms, mates, mate_tables, len(index))
+        rest = _best_sum(self.opp_perms, opponents, opp_tables, len(index))
+        limit = self.limit
+        found = [(c, dist, i) for c, dist, i in zip(cost, map(add, map(add, cost, rest), ball_table[ball]), index)
+                 if dist <= limit]
+        found.sort()
+        return [(dist, i, c) for c, dist, i in found[:need]]
+
     def tables(self, ball: int, opponents: list[int]) -> list[list[np.ndarray]]:
         """Per share, one table per unit: unit code -> summed CND distance of its slots."""
         d = distance_matrix()
@@ -272,6 +327,21 @@ class _Plan:
                               else np.add.outer(parts[0], parts[1]).ravel())
             out.append(tables)
         return out
+
+
+def _best_sum(perms: list[tuple[int, ...]], labels, tables: list[list[list[int]]],
+              n: int) -> list[int]:
+    """Per row, the least summed distance of ``labels`` to the slots of ``tables`` over the
+    matchings ``perms`` (``perm[s]`` is the label that plays slot ``s``)."""
+    if not tables:
+        return [0] * n
+    sums = []
+    for perm in perms:
+        total = tables[0][labels[perm[0]]]
+        for s in range(1, len(tables)):
+            total = map(add, total, tables[s][labels[perm[s]]])
+        sums.append(total)
+    return list(sums[0] if len(sums) == 1 else map(min, *sums))
 
 
 @lru_cache(maxsize=1)

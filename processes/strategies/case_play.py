@@ -14,6 +14,7 @@ play, teammates told to wait. Executors follow the coordinator's latest assignme
 from __future__ import annotations
 
 import math
+import time
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 
@@ -136,3 +137,10 @@ def fallback_play(s: Situation, case: str, robots: list[int]) -> Play:
     """The reactive play: the coordinator as the reactive agent, the teammates waiting."""
     waits = [Assignment(robot=r, case=case, actions=[Action(action="wait")]) for r in robots]
     return Play(s.tick, case, [], waits, fallback=True)
+
+
+def timed(retrieve, query) -> tuple[object, float, float]:
+    """``(retrieve(query), wall µs, this thread's CPU µs)``: how a strategy times its retrieval."""
+    wall, cpu = time.perf_counter_ns(), time.thread_time_ns()
+    found = retrieve(query)
+    return found, (time.perf_counter_ns() - wall) / 1e3, (time.thread_time_ns() - cpu) / 1e3

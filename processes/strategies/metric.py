@@ -13,7 +13,6 @@ play, holding a pass, executing, falling back to the reactive play) is :mod:`cas
 from __future__ import annotations
 
 import math
-import time
 from pathlib import Path
 
 import msgspec
@@ -21,7 +20,7 @@ import msgspec
 from cross.messages import Action, Assignment, RetrievalRecord
 from processes.field import to_field
 from processes.planning import label_point
-from processes.strategies.case_play import CasePlayer, CasePlayParams, Play, fallback_play
+from processes.strategies.case_play import CasePlayer, CasePlayParams, Play, fallback_play, timed
 from processes.strategies.playbook import SITUATIONS, casebase
 from processes.strategies.situation import Situation
 from processes.strategies.team_play import opponents_seen
@@ -60,10 +59,8 @@ class Metric(CasePlayer):
             teammates=tuple(authored((m.x_m, m.y_m)) for m in mates),
             opponents=tuple(authored(to_field(pose, *o)) for o in opponents_seen(s)),
         )
-        start = time.perf_counter()
-        found = self.retriever.retrieve(scene)
-        elapsed_us = (time.perf_counter() - start) * 1e6
-        record = RetrievalRecord(case=found.case.id, time_us=elapsed_us, sim=found.sim or 0.0,
+        found, wall_us, cpu_us = timed(self.retriever.retrieve, scene)
+        record = RetrievalRecord(case=found.case.id, time_us=wall_us, cpu_us=cpu_us, sim=found.sim or 0.0,
                                  cost=found.cost_m or 0.0)
         if found.fallback:
             return fallback_play(s, found.case.id, [m.robot for m in mates]), record

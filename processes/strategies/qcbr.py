@@ -14,13 +14,12 @@ the intent (case, time, SimQ, CostQ). Coordinating and executing: :mod:`case_pla
 from __future__ import annotations
 
 import math
-import time
 from pathlib import Path
 
 import msgspec
 
 from cross.messages import Assignment, RetrievalRecord
-from processes.strategies.case_play import CasePlayer, CasePlayParams, Play, fallback_play
+from processes.strategies.case_play import CasePlayer, CasePlayParams, Play, fallback_play, timed
 from processes.strategies.playbook import SITUATIONS, casebase
 from processes.strategies.situation import Situation
 from processes.strategies.team_play import heading_point, opponents_seen, pose_of, teammate_seen, wire_action
@@ -47,10 +46,8 @@ class Qcbr(CasePlayer):
         mates = [(m, p) for m in s.teammates if not m.fallen and (p := teammate_seen(s, m)) is not None]
         problem = Problem(teammates=tuple(_label(p) for _, p in mates), ball=_label(ball),
                           opponents=tuple(_label(o) for o in opponents_seen(s)))
-        start = time.perf_counter()
-        found = self.retriever.retrieve(problem)
-        elapsed_us = (time.perf_counter() - start) * 1e6
-        record = RetrievalRecord(case=found.case_id, time_us=elapsed_us, sim=found.sim or 0.0,
+        found, wall_us, cpu_us = timed(self.retriever.retrieve, problem)
+        record = RetrievalRecord(case=found.case_id, time_us=wall_us, cpu_us=cpu_us, sim=found.sim or 0.0,
                                  cost=float(found.cost or 0))
         if found.fallback:
             return fallback_play(s, found.case_id, [m.robot for m, _ in mates]), record

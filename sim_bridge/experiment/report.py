@@ -31,6 +31,7 @@ def summarise(records: Iterable[TrialRecord]) -> dict:
         goals = sum(r.outcome == "goal" for r in counted)
         lo, hi = wilson_interval(goals, len(counted))
         times = [x.time_us for r in counted for x in r.retrievals]
+        cpu = [x.cpu_us for r in counted for x in r.retrievals if x.cpu_us > 0]
         rows.append({
             "scenario": scenario,
             "strategy": strategy,
@@ -48,6 +49,7 @@ def summarise(records: Iterable[TrialRecord]) -> dict:
             "retrievals": len(times),
             "retrieval_us_median": quantile(times, 0.5),
             "retrieval_us_p95": quantile(times, 0.95),
+            "retrieval_cpu_us_median": quantile(cpu, 0.5),
             "single_process": _mode(recs),
             "deadline_misses": sum(r.deadline_misses for r in counted),
         })

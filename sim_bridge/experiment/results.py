@@ -17,8 +17,12 @@ import msgspec
 
 
 class Retrieval(msgspec.Struct, kw_only=True):
+    """One decision's retrieval: wall time, the deciding thread's CPU time (0 when not recorded)
+    and the case it returned."""
+
     time_us: float
     case: str
+    cpu_us: float = 0.0
 
 
 class TrialRecord(msgspec.Struct, kw_only=True, omit_defaults=True):

@@ -75,7 +75,7 @@ def test_killed_experiment_resumes_without_losing_or_repeating_a_trial(tmp_path)
     # Each trial's coordinator retrieves about once a second, timed inside the decision process.
     for r in records:
         assert len(r.retrievals) >= max(1, int(r.t_outcome_s) // 2)
-        assert all(x.time_us > 0 and x.case for x in r.retrievals)
+        assert all(x.time_us > 0 and 0 < x.cpu_us and x.case for x in r.retrievals)
 
     report = json.loads((out / "report.json").read_text())
     rows = {row["strategy"]: row for row in report["rows"]}

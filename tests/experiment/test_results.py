@@ -5,7 +5,7 @@ from sim_bridge.experiment.results import Retrieval, TrialLog, TrialRecord, tria
 def rec(strategy="qcbr", trial=0, outcome="goal", t=10.0, times=(10.0,)):
     return TrialRecord(scenario="midfield", strategy=strategy, seed=7, trial=trial,
                        outcome=outcome, t_outcome_s=t,
-                       retrievals=[Retrieval(time_us=x, case="c1") for x in times])
+                       retrievals=[Retrieval(time_us=x, case="c1", cpu_us=x - 1) for x in times])
 
 
 def test_log_is_durable_and_refuses_duplicates(tmp_path):
@@ -42,6 +42,7 @@ def test_summary_rates_intervals_and_speed_ratio(tmp_path):
     assert by["metric"]["outcomes"]["aborted"] == 1
     assert by["qcbr"]["ci95"][0] < 0.75 < by["qcbr"]["ci95"][1]
     assert by["qcbr"]["retrieval_us_median"] == 11.0
+    assert by["qcbr"]["retrieval_cpu_us_median"] == 10.0
     assert by["qcbr"]["time_to_goal_median_s"] == 6.0
     (ratio,) = s["speed_ratio"].values()
     assert ratio == 42.0 / 11.0

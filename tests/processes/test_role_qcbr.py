@@ -57,7 +57,7 @@ def test_the_coordinator_retrieves_the_authored_play_and_assigns_its_teammate() 
     chosen = Qcbr().decide(situation)
     assert chosen.case == "kickoff-pass-right"
     assert chosen.retrieval.case == "kickoff-pass-right" and chosen.retrieval.sim == 1.0
-    assert chosen.retrieval.cost == 0.0 and chosen.retrieval.time_us > 0
+    assert chosen.retrieval.cost == 0.0 and chosen.retrieval.time_us > 0 and chosen.retrieval.cpu_us > 0
     # the receiver is not at its run target yet: the coordinator waits at the ball
     assert (chosen.action.action, chosen.action.target) == ("walk_to", "ball")
     (assigned,) = chosen.assignments

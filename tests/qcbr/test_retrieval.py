@@ -150,7 +150,7 @@ def retrieval_inputs(draw):
     return base(*cases), p
 
 
-LAYOUTS = ["default", "fuse3", "batches"]
+LAYOUTS = ["default", "vectorised", "fuse3", "batches"]  # default: small blocks are scanned
 
 
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -159,15 +159,17 @@ LAYOUTS = ["default", "fuse3", "batches"]
 def test_vectorised_equals_reference(inputs, matching, threshold, top, layout):
     cb, p = inputs
     r = Retriever(cb, threshold=threshold, matching=matching, top=top)
-    saved = retrieval.BATCH_MIN_ROWS, retrieval.ONE_PASS_MAX_ROWS
+    saved = retrieval.BATCH_MIN_ROWS, retrieval.ONE_PASS_MAX_ROWS, retrieval.SCAN_MAX_ROWS
     try:
+        if layout != "default":  # the numpy path, which large case bases take
+            retrieval.SCAN_MAX_ROWS = -1
         if layout == "fuse3":
             r.blocks = pack(cb, fuse3_min_rows=0)
         if layout == "batches":  # every CostQ level its own batch, no one-pass shortcut
             retrieval.BATCH_MIN_ROWS, retrieval.ONE_PASS_MAX_ROWS = 1, 0
         got = r.retrieve(p)
     finally:
-        retrieval.BATCH_MIN_ROWS, retrieval.ONE_PASS_MAX_ROWS = saved
+        retrieval.BATCH_MIN_ROWS, retrieval.ONE_PASS_MAX_ROWS, retrieval.SCAN_MAX_ROWS = saved
     assert got == retrieve_reference(cb, p, threshold, matching, top)
 
 

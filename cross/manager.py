@@ -61,6 +61,8 @@ def _log_to(folder: Path) -> None:
 
 def _token_of(heartbeat_key: str) -> str | None:
     """The liveliness token of the role that publishes on ``heartbeat_key``."""
+    if heartbeat_key == keys.SIM_HEARTBEAT:
+        return keys.SIM_LIVELINESS
     parts = heartbeat_key.split("/")
     if len(parts) != 5:
         return None
@@ -77,6 +79,7 @@ class _Watch:
         self.name, self.supervisor = name, supervisor
         self.decoder = Decoder()
         self.beats = session.declare_subscriber(keys.HEARTBEATS, zenoh.handlers.RingChannel(4096))
+        self.bridge_beats = session.declare_subscriber(keys.SIM_HEARTBEAT, zenoh.handlers.RingChannel(64))
         self.tokens = session.liveliness().declare_subscriber(
             keys.LIVELINESS, zenoh.handlers.RingChannel(4096), history=True
         )
@@ -84,11 +87,12 @@ class _Watch:
 
     def once(self, now: float) -> None:
         """Hand over heartbeats and lost tokens, let the supervisor act, answer status queries."""
-        while (sample := self.beats.try_recv()) is not None:
-            key = str(sample.key_expr)
-            beat = self.decoder.decode(key, sample.payload.to_bytes(), Heartbeat, str(sample.encoding))
-            if beat is not None and (token := _token_of(key)) is not None:
-                self.supervisor.heartbeat(beat.pid, token, now)
+        for beats in (self.beats, self.bridge_beats):
+            while (sample := beats.try_recv()) is not None:
+                key = str(sample.key_expr)
+                beat = self.decoder.decode(key, sample.payload.to_bytes(), Heartbeat, str(sample.encoding))
+                if beat is not None and (token := _token_of(key)) is not None:
+                    self.supervisor.heartbeat(beat.pid, token, now, beat.decode_errors)
         while (sample := self.tokens.try_recv()) is not None:
             if sample.kind == zenoh.SampleKind.DELETE:
                 self.supervisor.token_lost(str(sample.key_expr), now)

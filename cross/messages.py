@@ -304,6 +304,7 @@ class ProcessStatus(msgspec.Struct, kw_only=True):
     restarts: int = 0
     last_exit: int | None = None
     heartbeat_age_s: Finite | None = None
+    decode_errors: int = 0  # payloads its nodes refused, over all its runs (from their heartbeats)
 
 
 class Status(Message):

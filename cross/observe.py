@@ -20,6 +20,7 @@ _BY_SCHEMA: dict[str, type[Message]] = {schema_of(cls): cls for cls in ALL}
 _COLUMNS = {
     "name": "name", "pid": "pid", "state": "state", "uptime_s": "uptime s", "restarts": "restarts",
     "last_exit": "last exit", "heartbeat_age_s": "heartbeat age s",
+    "decode_errors": "refused",
 }
 
 

@@ -43,6 +43,8 @@ class Child:
         self.next_start_at: float | None = None
         self.last_heartbeat: float | None = None
         self.tokens: set[str] = set()
+        self.refused: dict[str, int] = {}  # token -> decode errors in this run's last heartbeat
+        self.refused_before = 0  # decode errors of its earlier runs
         self.forwarder: threading.Thread | None = None
 
     @property
@@ -56,6 +58,7 @@ class Child:
             uptime_s=round(now - self.started_at, 3) if running else 0.0,
             restarts=self.restarts, last_exit=self.last_exit,
             heartbeat_age_s=round(now - self.last_heartbeat, 3) if running and self.last_heartbeat else None,
+            decode_errors=self.refused_before + sum(self.refused.values()),
         )
 
 
@@ -98,6 +101,8 @@ class Supervisor:
         child.started_at = now
         child.last_heartbeat = None
         child.tokens = set()
+        child.refused_before += sum(child.refused.values())
+        child.refused = {}
         child.next_start_at = None
         _log.info("%s: started, pid %d", spec.name, child.proc.pid)
 
@@ -114,12 +119,14 @@ class Supervisor:
 
     # --- what the manager tells us ----------------------------------------------------------
 
-    def heartbeat(self, pid: int, token: str, now: float) -> None:
-        """A heartbeat from process ``pid`` for the role whose liveliness token is ``token``."""
+    def heartbeat(self, pid: int, token: str, now: float, decode_errors: int = 0) -> None:
+        """A heartbeat from process ``pid`` for the role whose liveliness token is ``token``,
+        which has refused ``decode_errors`` payloads so far."""
         for child in self.children:
             if child.pid == pid:
                 child.last_heartbeat = now
                 child.tokens.add(token)
+                child.refused[token] = decode_errors
                 if child.state == "starting":
                     child.state = "running"
                 return

@@ -2,7 +2,9 @@
 
 Each tick it publishes, for every present robot, ``cross/sim/<team>/<robot>/{camera,imu,odometry}``,
 then ``cross/sim/truth``, ``cross/sim/referee`` and last ``cross/sim/clock`` (the beat); it takes
-``cross/<team>/<robot>/control/command`` and ``cross/<team>/<robot>/vision/head``.
+``cross/<team>/<robot>/control/command`` and ``cross/<team>/<robot>/vision/head``. Every
+``HEARTBEAT_PERIOD_S`` it publishes a :class:`~cross.messages.Heartbeat` on
+``cross/sim/bridge/heartbeat`` counting the payloads it refused, which the manager shows in status.
 
 - **lockstep**: physics steps once every present robot's command for the tick (``tick`` at least
   the tick of the sensors) has arrived, and its head for the tick if it sends heads, or when
@@ -32,6 +34,7 @@ import contextlib
 import itertools
 import json
 import logging
+import os
 import queue
 import sys
 import time
@@ -46,7 +49,8 @@ import zenoh
 from cross import keys
 from cross.codec import Decoder, encode, encoding_of
 from cross.config import ConfigError, add_session_flags, session_config
-from cross.messages import Camera, Clock, Command, Head, Imu, Message, Odometry, Referee, Truth
+from cross.messages import Camera, Clock, Command, Head, Heartbeat, Imu, Message, Odometry, Referee, Truth
+from cross.node import HEARTBEAT_PERIOD_S
 from cross.session import open_session
 from cross.shutdown import Shutdown
 from sim_bridge.constants import CONTROL_DT_S
@@ -147,6 +151,21 @@ class Bridge:
         self._clock = session.declare_publisher(keys.SIM_CLOCK, encoding=encoding_of(Clock), **lossless)
         self._subscribers = [session.declare_subscriber(key, self._inbox.put) for key in self._routes]
         self._token = session.liveliness().declare_token(keys.SIM_LIVELINESS)
+        # Its heartbeat, like a node's, carries what it refused: the manager shows it in status.
+        self._heartbeat = session.declare_publisher(keys.SIM_HEARTBEAT, encoding=encoding_of(Heartbeat))
+        self._beat_at = 0.0
+        self._tick = -1
+        self._inputs = self._ticks = 0
+
+    def beat(self) -> None:
+        """Publish the bridge's heartbeat if one is due (every HEARTBEAT_PERIOD_S of wall time)."""
+        now = time.monotonic()
+        if now < self._beat_at:
+            return
+        self._beat_at = now + HEARTBEAT_PERIOD_S
+        self._heartbeat.put(encode(Heartbeat(
+            tick=self._tick, stamp_ns=time.time_ns(), role="bridge", pid=os.getpid(), inputs=self._inputs,
+            outputs=self._ticks, decode_errors=self._decoder.total_errors, steps=self._ticks)))
 
     def publish(self, obs: Observation, trial: int) -> None:
         """Every message of one tick; the clock goes last, as the beat that the tick is complete."""
@@ -163,6 +182,9 @@ class Bridge:
         self._referee.put(encode(obs.referee))
         self._clock.put(encode(Clock(tick=obs.tick, stamp_ns=stamp, sim_time_s=obs.sim_time_s, dt_s=CONTROL_DT_S,
                                      trial=trial, mode=self.mode)))
+        self._tick = obs.tick
+        self._ticks += 1
+        self.beat()
 
     def publish_referee(self, referee: Referee) -> None:
         referee.stamp_ns = time.time_ns()
@@ -171,6 +193,7 @@ class Bridge:
     def receive_until(self, wake_at: float) -> None:
         """Take in samples until the monotonic time ``wake_at`` (at most ``_WAKE_S`` from now) or
         until one arrives, and every sample already waiting."""
+        self.beat()
         timeout = max(0.0, min(wake_at - time.monotonic(), _WAKE_S))
         try:
             sample = self._inbox.get(timeout=timeout)
@@ -184,6 +207,7 @@ class Bridge:
                 sample = None
 
     def _take(self, sample) -> None:
+        self._inputs += 1
         key = str(sample.key_expr)
         robot, cls = self._routes[key]
         message = self._decoder.decode(key, sample.payload.to_bytes(), cls, str(sample.encoding))

@@ -32,6 +32,24 @@ def test_a_lost_liveliness_token_restarts_the_process_that_owned_it(tmp_path):
         sup.stop_all()
     assert [c.state for c in sup.children] == ["stopped", "stopped"]
 
+def test_status_counts_refused_payloads_over_every_role_and_every_run(tmp_path):
+    sup = _supervisor(tmp_path, [ProcessSpec(name="a", argv=SLEEPER)])
+    sup.start_all()
+    try:
+        (a,) = sup.children
+        sup.heartbeat(a.pid, "@cross/lv/blue/1/vision", now=1.0, decode_errors=2)
+        sup.heartbeat(a.pid, "@cross/lv/blue/1/control", now=1.0, decode_errors=3)
+        sup.heartbeat(a.pid, "@cross/lv/blue/1/vision", now=1.2, decode_errors=4)  # counts only grow
+        assert sup.status(1.3)[0].decode_errors == 7
+        sup.token_lost("@cross/lv/blue/1/vision", now=2.0)
+        sup.tick(now=a.next_start_at)
+        assert sup.status(a.next_start_at or 3.0)[0].decode_errors == 7  # the dead run's stay counted
+        sup.heartbeat(a.pid, "@cross/lv/blue/1/vision", now=4.0, decode_errors=1)
+        assert sup.status(4.0)[0].decode_errors == 8
+    finally:
+        sup.stop_all()
+
+
 def test_backoff_doubles_up_to_its_cap_then_the_intensity_limit_makes_it_fatal(tmp_path):
     spec = ProcessSpec(name="f", argv=FAILER, heartbeat=False)
     sup = _supervisor(tmp_path, [spec], backoff_initial_s=0.1, backoff_cap_s=0.3, max_restarts=4, window_s=100.0)

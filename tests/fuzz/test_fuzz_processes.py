@@ -127,8 +127,10 @@ def test_the_bridge_survives_bad_commands_and_heads_and_its_world_stays_finite(t
     scenario = tmp_path / "short.toml"
     scenario.write_text(SCENARIO.read_text().replace("time_limit_s = 60.0", "time_limit_s = 3.0"))
     truths: deque[bytes] = deque()
+    beats: deque[bytes] = deque()
     with open_session(SessionConfig(mode="peer", listen=[hub], connect=[])) as session:
         session.declare_subscriber("cross/sim/truth", lambda s: truths.append(s.payload.to_bytes()))
+        session.declare_subscriber("cross/sim/bridge/heartbeat", lambda s: beats.append(s.payload.to_bytes()))
         bridge = subprocess.Popen(
             [sys.executable, "-m", "sim_bridge.bridge", "--scenario", str(scenario), "--seed", "2",
              "--absent", "blue/2", "--absent", "red/1", "--absent", "red/2", "--startup-timeout-s", "3",
@@ -140,7 +142,8 @@ def test_the_bridge_survives_bad_commands_and_heads_and_its_world_stays_finite(t
                 time.sleep(0.05)
             assert truths, "the bridge never published"
             inputs = {"bridge": [("cross/blue/1/control/command", Command), ("cross/blue/1/vision/head", Head)]}
-            assert _fuzz(session, inputs, np.random.default_rng(9))["bridge"] > 0
+            expected = _fuzz(session, inputs, np.random.default_rng(9))["bridge"]
+            assert expected > 0
             out, err = bridge.communicate(timeout=120)
         finally:
             if bridge.poll() is None:
@@ -153,3 +156,6 @@ def test_the_bridge_survives_bad_commands_and_heads_and_its_world_stays_finite(t
     reader = Decoder()
     decoded = [reader.decode("truth", payload, Truth) for payload in truths]
     assert decoded and all(t is not None for t in decoded), "a truth of the world was not finite"
+    heard = [reader.decode("hb", payload, Heartbeat) for payload in beats]
+    assert heard and heard[-1].role == "bridge" and heard[-1].pid == bridge.pid
+    assert max(b.decode_errors for b in heard) == expected, "every refusal is counted in the bridge's heartbeat"

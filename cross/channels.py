@@ -82,9 +82,8 @@ class Synchronised:
         wanted = tick - self.lag
         if wanted < 0:
             return True
-        return all(
-            any(wanted <= t <= tick + 1 for t in history) for history in self._history.values()
-        )
+        span = range(wanted, tick + 2)  # lag + 2 lookups, however long the history
+        return all(any(t in history for t in span) for history in self._history.values())
 
     def value(self, tick: int) -> dict[str, Message]:
         """The message of tick ``tick - lag`` of each publisher that has it; for ``tick < 0`` (no

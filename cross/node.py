@@ -307,17 +307,25 @@ def run_roles(
     """Run ``roles`` on ``session`` until ``shutdown`` is requested.
 
     Every role gets its channels, publishers, heartbeat and liveliness token; all share this thread.
+    A node is polled when it received something or when the time it asked for has come, in the
+    order of ``roles``: with many roles in one process, most have nothing to do at any moment.
     """
     inbox: queue.SimpleQueue = queue.SimpleQueue()
     nodes = [_Node(session, ctx, role, inbox) for ctx, role in roles]
-    next_beat = time.monotonic()
+    now = next_beat = time.monotonic()
+    wake_at = {node: now for node in nodes}
+    received: set[_Node] = set()
     while not shutdown:
         now = time.monotonic()
         if now >= next_beat:
             for node in nodes:
                 node.beat()
             next_beat = now + heartbeat_period_s
-        wake = min([next_beat, now + _IDLE_WAKE_S, *(node.poll(now) for node in nodes)])
+        for node in nodes:
+            if node in received or now >= wake_at[node]:
+                wake_at[node] = node.poll(now)
+        received.clear()
+        wake = min(next_beat, now + _IDLE_WAKE_S, min(wake_at.values()))
         try:
             item = inbox.get(timeout=max(0.0, wake - time.monotonic()))
         except queue.Empty:
@@ -326,6 +334,7 @@ def run_roles(
         while item is not None:
             node, name, sample = item
             node.receive(name, sample, now)
+            received.add(node)
             try:
                 item = inbox.get_nowait()
             except queue.Empty:

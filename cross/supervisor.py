@@ -3,7 +3,8 @@
 The supervisor knows nothing of zenoh: the manager feeds it heartbeats (by pid) and liveliness
 events, and calls :meth:`Supervisor.tick` often. A child is restarted when it exits (by policy),
 hangs (no heartbeat for ``heartbeat_timeout_s``, or none within ``startup_grace_s`` of its start),
-or is partitioned (one of its liveliness tokens disappears while it runs). Restarts wait a capped
+or is partitioned (one of its liveliness tokens disappears while it runs and it has not exited
+``TOKEN_LOST_GRACE_S`` later). Restarts wait a capped
 exponential backoff; more than ``max_restarts`` within ``window_s`` makes the child FATAL, and
 the others keep running. Children run in their own process group, so stopping one stops what it
 spawned too.
@@ -25,6 +26,9 @@ from cross.compose import ProcessSpec, Restart
 from cross.messages import ProcessStatus
 
 _log = logging.getLogger("cross.manager")
+#: How long a child whose liveliness token went away may take to exit before it counts as
+#: partitioned and is restarted (a process ending normally drops its token just before it exits).
+TOKEN_LOST_GRACE_S = 0.5
 
 
 class Child:
@@ -45,6 +49,7 @@ class Child:
         self.tokens: set[str] = set()
         self.refused: dict[str, int] = {}  # token -> decode errors in this run's last heartbeat
         self.refused_before = 0  # decode errors of its earlier runs
+        self.token_lost: tuple[str, float] | None = None  # (token, when) while it may be ending
         self.forwarder: threading.Thread | None = None
 
     @property
@@ -103,6 +108,7 @@ class Supervisor:
         child.tokens = set()
         child.refused_before += sum(child.refused.values())
         child.refused = {}
+        child.token_lost = None
         child.next_start_at = None
         _log.info("%s: started, pid %d", spec.name, child.proc.pid)
 
@@ -132,12 +138,13 @@ class Supervisor:
                 return
 
     def token_lost(self, token: str, now: float) -> None:
-        """A liveliness token went away: the child that owned it is partitioned or dead."""
+        """A liveliness token went away: the child that owned it is partitioned, or ending (a
+        process closes its session before it exits). :meth:`tick` tells which after
+        :data:`TOKEN_LOST_GRACE_S`."""
         for child in self.children:
             if child.state in ("starting", "running") and token in child.tokens:
-                _log.warning("%s: liveliness %s lost while running: restarting", child.spec.name, token)
-                self._kill(child)
-                self._exited(child, now, reason="partition")
+                if child.token_lost is None:
+                    child.token_lost = (token, now)
                 return
 
     # --- the watch ----------------------------------------------------------------------------
@@ -147,6 +154,11 @@ class Supervisor:
         for child in self.children:
             if child.state in ("starting", "running") and child.proc.poll() is not None:
                 self._exited(child, now, reason="exit")
+            elif child.state in ("starting", "running") and child.token_lost is not None \
+                    and now - child.token_lost[1] >= TOKEN_LOST_GRACE_S:
+                _log.warning("%s: liveliness %s lost while running: restarting", child.spec.name, child.token_lost[0])
+                self._kill(child)
+                self._exited(child, now, reason="partition")
             elif child.state == "running" and child.spec.heartbeat and child.last_heartbeat is not None \
                     and now - child.last_heartbeat > self.policy.heartbeat_timeout_s:
                 _log.warning("%s: no heartbeat for %.1f s: killing it", child.spec.name, now - child.last_heartbeat)

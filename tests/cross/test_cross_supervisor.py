@@ -6,7 +6,7 @@ import io
 import sys
 
 from cross.compose import ProcessSpec, Restart
-from cross.supervisor import Supervisor
+from cross.supervisor import TOKEN_LOST_GRACE_S, Supervisor
 
 SLEEPER = [sys.executable, "-c", "import time; time.sleep(60)"]
 FAILER = [sys.executable, "-c", "raise SystemExit(4)"]
@@ -20,10 +20,13 @@ def test_a_lost_liveliness_token_restarts_the_process_that_owned_it(tmp_path):
     try:
         a, b = sup.children
         old = a.pid
-        sup.heartbeat(old, "@cross/lv/blue/1/vision", now=1.0)
-        sup.heartbeat(b.pid, "@cross/lv/blue/2/vision", now=1.0)
+        sup.heartbeat(old, "@cross/lv/blue/1/vision", now=1.9)
+        sup.heartbeat(b.pid, "@cross/lv/blue/2/vision", now=1.9)
         assert a.state == "running"
         sup.token_lost("@cross/lv/blue/1/vision", now=2.0)
+        sup.tick(now=2.0 + TOKEN_LOST_GRACE_S / 2)
+        assert a.state == "running"  # it may be ending on its own
+        sup.tick(now=2.0 + TOKEN_LOST_GRACE_S)
         assert a.state == "backoff" and a.restarts == 1 and a.last_exit == -9
         assert b.state == "running" and b.restarts == 0
         sup.tick(now=a.next_start_at)
@@ -31,6 +34,18 @@ def test_a_lost_liveliness_token_restarts_the_process_that_owned_it(tmp_path):
     finally:
         sup.stop_all()
     assert [c.state for c in sup.children] == ["stopped", "stopped"]
+
+def test_a_process_that_drops_its_token_as_it_exits_is_an_exit_not_a_partition(tmp_path):
+    ending = [sys.executable, "-c", "import time; time.sleep(0.3); raise SystemExit(0)"]
+    sup = _supervisor(tmp_path, [ProcessSpec(name="sim", argv=ending, heartbeat=False, exit_with=True, restart="never")])
+    sup.start_all()
+    child = sup.children[0]
+    sup.heartbeat(child.pid, "@cross/lv/sim/bridge", now=0.0)
+    sup.token_lost("@cross/lv/sim/bridge", now=0.1)
+    child.proc.wait(10)
+    sup.tick(now=0.1 + TOKEN_LOST_GRACE_S)
+    assert sup.outcome == 0 and child.state == "exited" and child.last_exit == 0 and child.restarts == 0
+
 
 def test_status_counts_refused_payloads_over_every_role_and_every_run(tmp_path):
     sup = _supervisor(tmp_path, [ProcessSpec(name="a", argv=SLEEPER)])
@@ -41,9 +56,11 @@ def test_status_counts_refused_payloads_over_every_role_and_every_run(tmp_path):
         sup.heartbeat(a.pid, "@cross/lv/blue/1/control", now=1.0, decode_errors=3)
         sup.heartbeat(a.pid, "@cross/lv/blue/1/vision", now=1.2, decode_errors=4)  # counts only grow
         assert sup.status(1.3)[0].decode_errors == 7
-        sup.token_lost("@cross/lv/blue/1/vision", now=2.0)
-        sup.tick(now=a.next_start_at)
-        assert sup.status(a.next_start_at or 3.0)[0].decode_errors == 7  # the dead run's stay counted
+        sup.token_lost("@cross/lv/blue/1/vision", now=1.3)
+        sup.tick(now=1.3 + TOKEN_LOST_GRACE_S)
+        restart_at = a.next_start_at
+        sup.tick(now=restart_at)
+        assert a.state == "starting" and sup.status(restart_at)[0].decode_errors == 7  # the dead run's stay counted
         sup.heartbeat(a.pid, "@cross/lv/blue/1/vision", now=4.0, decode_errors=1)
         assert sup.status(4.0)[0].decode_errors == 8
     finally:

@@ -18,7 +18,10 @@ commands) walks on but does not kick again. At start-up the bridge re-publishes 
 until every present robot has answered once or ``--startup-timeout-s`` passes, so roles may start
 after it. After the trials it has printed one JSON line per trial on stdout (``scenario``,
 ``seed``, ``trial``, ``outcome``, ``t_outcome_s``, ``deadline_misses`` and the ``--tag`` pairs)
-and exits 0; SIGINT/SIGTERM abort the running trial (the referee says ``aborted``), close the
+and exits 0. Under a manager (``$CROSS_RUN_FOLDER`` set) it keeps ``bridge-progress.json`` in the
+run folder, the next trial and tick, written as each trial ends: a bridge restarted within the same
+launch (after a crash or a kill) goes on from the trial that was cut, never replaying a finished one,
+and its ticks go on counting. SIGINT/SIGTERM abort the running trial (the referee says ``aborted``), close the
 session and exit 0. The settings come from the flags, or from ``--params-json`` as the ``cross``
 manager passes a compose file's parameters (see :class:`Params`). User errors print one
 ``error:`` line and exit 2::
@@ -63,6 +66,41 @@ RESULT_FIELDS = ("scenario", "seed", "trial", "outcome", "t_outcome_s", "deadlin
 _WAKE_S = 0.1  # the longest a wait goes without looking at the stop request
 _STARTUP_REPUBLISH_S = 0.25
 _MISSES_LOGGED_IN_FULL = 10
+PROGRESS_FILE = "bridge-progress.json"
+
+
+class Progress(msgspec.Struct, kw_only=True):
+    """Where a launch's trials stand: the next trial to play and the tick it starts at."""
+
+    next_trial: int
+    tick: int
+
+
+def progress_path() -> Path | None:
+    """The progress file of this launch's run folder, or None outside a manager."""
+    folder = os.environ.get("CROSS_RUN_FOLDER")
+    return Path(folder) / PROGRESS_FILE if folder else None
+
+
+def load_progress(path: Path | None) -> Progress | None:
+    """The saved progress, or None if there is none (or it cannot be read: then from the start)."""
+    if path is None or not path.exists():
+        return None
+    try:
+        return msgspec.json.decode(path.read_bytes(), type=Progress)
+    except (OSError, msgspec.ValidationError, msgspec.DecodeError) as error:
+        _log.warning("%s: unreadable (%s); playing from the first trial", path, error)
+        return None
+
+
+def save_progress(path: Path, progress: Progress) -> None:
+    """Write ``progress`` atomically (temporary file, fsync, rename)."""
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "wb") as f:
+        f.write(msgspec.json.encode(progress))
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
 
 _log = logging.getLogger("sim_bridge.bridge")
 
@@ -226,16 +264,24 @@ class TrialRunner:
         self.started = False
         self.total_misses = 0
 
-    def run(self) -> None:
-        """Plays ``trials`` trials, or trial after trial until stopped when ``trials`` is 0."""
+    def run(self, progress: Path | None = None) -> None:
+        """Plays ``trials`` trials, or trial after trial until stopped when ``trials`` is 0; with
+        a ``progress`` file, from where an earlier bridge of the same launch left off."""
         first, count = self.options.first_trial, self.options.trials
-        trials = itertools.count(first) if count == 0 else range(first, first + count)
+        end = None if count == 0 else first + count
+        saved = load_progress(progress)
+        if saved is not None and saved.next_trial > first:
+            _log.info("resuming at trial %d, tick %d (%s)", saved.next_trial, saved.tick, progress)
+            first, self.tick = saved.next_trial, saved.tick
+        trials = itertools.count(first) if end is None else range(first, end)
         for trial in trials:
             if self.shutdown:
                 return
-            self._play(trial)
+            if self._play(trial) and progress is not None:
+                save_progress(progress, Progress(next_trial=trial + 1, tick=self.tick))
 
-    def _play(self, number: int) -> None:
+    def _play(self, number: int) -> bool:
+        """Play trial ``number``; whether it reached an outcome (else it was aborted)."""
         options = self.options
         with Trial(options.scenario, options.seed, number, absent=options.absent,
                    vision_noise=options.vision_noise, first_tick=self.tick) as trial, \
@@ -263,10 +309,11 @@ class TrialRunner:
                                                   t_outcome_s=obs.sim_time_s)
                 self.bridge.publish_referee(aborted)
                 _log.info("trial %d aborted at %.2f s", number, obs.sim_time_s)
-            else:
-                self._result(number, trial.outcome.kind, trial.outcome.t_s, misses)
-                if recorder is not None:
-                    recorder.outcome(trial.outcome.kind, trial.outcome.t_s)
+                return False
+            self._result(number, trial.outcome.kind, trial.outcome.t_s, misses)
+            if recorder is not None:
+                recorder.outcome(trial.outcome.kind, trial.outcome.t_s)
+            return True
 
     def _recorder(self, number: int) -> TruthRecorder | contextlib.nullcontext[None]:
         options = self.options
@@ -450,7 +497,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         shutdown = Shutdown().install()
         with open_session(cfg) as session:
             bridge = Bridge(session, robots, options.mode)
-            TrialRunner(options, bridge, shutdown, results).run()
+            TrialRunner(options, bridge, shutdown, results).run(progress_path())
     except (ScenarioError, UsageError, ConfigError, keys.KeyChunkError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2

@@ -11,6 +11,7 @@ import subprocess
 import sys
 import time
 
+import msgspec
 import pytest
 from sim_helpers import scenario_toml
 
@@ -19,6 +20,7 @@ from cross.codec import Decoder, encode, encoding_of
 from cross.config import SessionConfig
 from cross.messages import Clock, Command, Referee
 from cross.session import open_session
+from sim_bridge.bridge import PROGRESS_FILE, Progress
 from sim_bridge.recording import read_recording, recording_path
 from sim_bridge.scenario import parse_scenario
 from sim_bridge.trial import Trial
@@ -240,4 +242,24 @@ def test_realtime_plays_on_without_commands_at_the_clock_rate(hub, bridge_proces
     clocks = [c for c in iter(lambda: next_clock(1.0), None)][:100]
     assert {c.mode for c in clocks} == {"realtime"}
     assert [c.tick for c in clocks if c.tick > clocks[0].tick] == list(range(clocks[0].tick + 1, clocks[0].tick + 11))
+    subscriber.undeclare()
+
+
+def test_a_restarted_bridge_goes_on_from_the_trial_that_was_cut(hub, bridge_process, tmp_path, monkeypatch):
+    endpoint, session = hub
+    subscriber, next_clock = listen(session, keys.SIM_CLOCK, Clock)
+    monkeypatch.setenv("CROSS_RUN_FOLDER", str(tmp_path))  # as under a manager
+    progress = tmp_path / PROGRESS_FILE
+    progress.write_bytes(msgspec.json.encode(Progress(next_trial=2, tick=500)))  # trials 0 and 1 done
+    process = bridge_process("--mode", "realtime", "--trials", "3", "--startup-timeout-s", "0.2", time_limit_s=0.3)
+    out, err = process.communicate(timeout=WAIT_S)
+    assert process.returncode == 0, err
+    assert [json.loads(line)["trial"] for line in out.splitlines()] == [2]
+    first = next_clock(1.0)
+    assert first is not None and first.trial == 2 and first.tick >= 500  # its ticks go on counting
+    saved = msgspec.json.decode(progress.read_bytes(), type=Progress)
+    assert saved.next_trial == 3 and saved.tick > 500
+    process = bridge_process("--mode", "realtime", "--trials", "3", "--startup-timeout-s", "0.2", time_limit_s=0.3)
+    out, err = process.communicate(timeout=WAIT_S)
+    assert process.returncode == 0 and out == "", err  # every trial of the launch is done
     subscriber.undeclare()

@@ -228,7 +228,7 @@ class RetrievalRecord(msgspec.Struct, kw_only=True):
 
     ``time_us`` is the wall time of the call; ``cpu_us`` the deciding thread's CPU time over it
     (``CLOCK_THREAD_CPUTIME_ID``), which leaves out the other threads that ran meanwhile (zenoh's
-    callbacks, and in single-process mode the other roles). 0 for a record written without it.
+    callbacks, other processes). 0 for a record written without it.
     """
 
     case: str

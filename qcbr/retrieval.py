@@ -24,9 +24,10 @@ groups whose CostQ alone exceeds the threshold are never read, and the scan stop
 retriever keeps it for the last :data:`SCHEDULE_CACHE` teammate-label combinations.
 
 A block of at most :data:`SCAN_MAX_ROWS` rows (a hand-authored case base, like the team's) is
-scored by a plain scan over Python columns of label indices instead: a few dozen numpy calls cost
-more than the whole scan there, above all when the caches are cold, as in a robot's decision step
-between everything else it does.
+scored by a plain scan instead: per slot, the block keeps the distance of every label to that
+slot of every row as Python lists, so a query adds up the rows of its labels. A few dozen numpy
+calls cost more than that whole scan there, above all with cold caches, as in a robot's decision
+step between everything else it does.
 """
 
 from __future__ import annotations

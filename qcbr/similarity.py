@@ -69,7 +69,7 @@ def match_kind(
 
     Both sequences must have the same length.
     """
-    d = distance_lists()
+    d = _distance_lists()
     li = LABEL_INDEX
     k = len(case_labels)
     # Fast paths for the common sizes (this runs on every retrieval); same result as the loop.
@@ -99,7 +99,7 @@ def match_kind(
 
 
 @lru_cache(maxsize=1)
-def distance_lists() -> list[list[int]]:
+def _distance_lists() -> list[list[int]]:
     """The CND matrix as nested lists: indexing them is faster than numpy for single entries."""
     return distance_matrix().tolist()
 
@@ -111,6 +111,6 @@ def score(problem: Problem, case_problem: Problem, matching: str = "best") -> Sc
                         f"shape {case_problem.shape} (teammates, opponents)")
     cost, mates = match_kind(problem.teammates, case_problem.teammates, matching)
     opp, opps = match_kind(problem.opponents, case_problem.opponents, matching)
-    dist = cost + distance_lists()[LABEL_INDEX[problem.ball]][LABEL_INDEX[case_problem.ball]] + opp
+    dist = cost + _distance_lists()[LABEL_INDEX[problem.ball]][LABEL_INDEX[case_problem.ball]] + opp
     return Score(dist=dist, cost=cost, sim=simq(dist, object_count(problem)),
                  assignment=Assignment(teammates=mates, opponents=opps))

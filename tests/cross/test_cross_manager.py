@@ -7,24 +7,13 @@ import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import pytest
 
 from cross import codec, keys
 from cross.messages import Pose
 from cross_harness import DATA, all_running, child_env, wait_for
-
-
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    try:  # a zombie is dead too
-        return Path(f"/proc/{pid}/stat").read_text().split()[2] != "Z"
-    except FileNotFoundError:
-        return False
+from process_tools import alive
 
 
 @pytest.mark.slow
@@ -57,7 +46,7 @@ def test_a_stopped_role_is_found_by_its_heartbeat_and_restarted_within_3_s(launc
     recovery_s = time.monotonic() - stopped_at
     assert back, "the hung role was never restarted"
     assert recovery_s < 3.0, f"restarted after {recovery_s:.2f} s"
-    assert not _alive(old), "the hung process was left behind"
+    assert not alive(old), "the hung process was left behind"
     code, _, err = run.stop()
     assert code == 0
     assert "no heartbeat" in err
@@ -93,7 +82,7 @@ def test_shutdown_stops_every_process_in_reverse_order_and_leaves_none_behind(la
     pids = [p.pid for p in status.values()]
     code, _, err = run.stop()
     assert code == 0
-    assert not [pid for pid in pids if _alive(pid)]
+    assert not [pid for pid in pids if alive(pid)]
     stops = [line.split()[3].rstrip(":") for line in err.splitlines() if "stopped, exit status 0" in line]
     assert stops == ["red-1-ticker", "blue-2-echo", "blue-1-echo"]
     folder = next((tmp_path / "runs").iterdir())
@@ -107,7 +96,7 @@ def test_a_killed_manager_leaves_no_orphan(launch):
     assert status
     os.kill(run.proc.pid, signal.SIGKILL)
     pids = [p.pid for p in status.values()]
-    assert wait_for(lambda: not any(_alive(pid) for pid in pids), 5), "children outlived their manager"
+    assert wait_for(lambda: not any(alive(pid) for pid in pids), 5), "children outlived their manager"
 
 
 @pytest.mark.slow

@@ -68,6 +68,8 @@ from cross.messages import Heartbeat, Pose, Status
 from cross.session import open_session
 
 HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parent))  # run as a script: the suite's shared helpers
+from process_tools import alive  # noqa: E402
 COMPOSE = HERE / "data" / "match.toml"
 ROLES = ("vision", "localization", "decision", "planning", "control", "communication")
 ROBOTS = (1, 2)
@@ -87,17 +89,6 @@ def _free_port() -> int:
     with socket.socket() as sock:
         sock.bind(("127.0.0.1", 0))
         return sock.getsockname()[1]
-
-
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    try:  # a zombie is dead too
-        return Path(f"/proc/{pid}/stat").read_text().split()[2] != "Z"
-    except (FileNotFoundError, IndexError):
-        return False
 
 
 def _until(predicate: Callable[[], object], timeout_s: float, every_s: float = 0.05):
@@ -316,7 +307,7 @@ def sigstop(match: Match, rng: np.random.Generator) -> Outcome:
     if _until(lambda: match.running(name, not_pid=entry.pid), 15, 0.02):
         out.recovery_s.append(time.monotonic() - stopped_at)
         out.recovered += 1
-    if _alive(entry.pid):
+    if alive(entry.pid):
         out.recovered -= 1
         out.notes.append(f"stopped {name} (pid {entry.pid}) was left behind")
         os.kill(entry.pid, signal.SIGKILL)
@@ -381,10 +372,10 @@ def manager_kill(compose: Path, folder: Path, ledger: Ledger, match: Match) -> t
     os.kill(match.proc.pid, signal.SIGKILL)
     killed_at = time.monotonic()
     out.injected += 1
-    gone = _until(lambda: not any(_alive(pid) for pid in pids), 20, 0.02)
+    gone = _until(lambda: not any(alive(pid) for pid in pids), 20, 0.02)
     orphans_s = time.monotonic() - killed_at
     if not gone:
-        out.notes.append(f"orphans left: {[pid for pid in pids if _alive(pid)]}")
+        out.notes.append(f"orphans left: {[pid for pid in pids if alive(pid)]}")
         for pid in pids:
             with contextlib.suppress(ProcessLookupError):
                 os.kill(pid, signal.SIGKILL)

@@ -21,9 +21,9 @@ from cross import security
 from cross.config import ConfigError, SessionConfig
 
 _KEEP_ALIVES_PER_LEASE = 4
-# A lost link is retried every quarter second at first, and at least every second: a robot whose
-# radio comes back must rejoin within a second or so (zenoh's default backs off to 4 s).
-_CONNECT_RETRY = {"period_init_ms": 250, "period_max_ms": 1000, "period_increase_factor": 2}
+# A lost link is retried every quarter second at first, and at least every half second: a robot
+# whose radio comes back must rejoin within a second or so (zenoh's default backs off to 4 s).
+_CONNECT_RETRY = {"period_init_ms": 250, "period_max_ms": 500, "period_increase_factor": 2}
 _log_initialised = False
 
 

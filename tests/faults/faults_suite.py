@@ -46,6 +46,7 @@ import contextlib
 import json
 import math
 import os
+import shutil
 import signal
 import socket
 import subprocess
@@ -647,13 +648,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--compose", type=Path, default=COMPOSE)
     parser.add_argument("--no-netns", action="store_true", help="leave out the per-robot deployment faults")
     args = parser.parse_args(argv)
-    with tempfile.TemporaryDirectory(prefix="qcbr-faults-") as tmp:
-        report = run_suite(args.short, args.seed, args.compose, Path(tmp), namespaces=not args.no_netns)
+    folder = Path(tempfile.mkdtemp(prefix="qcbr-faults-"))
+    report = run_suite(args.short, args.seed, args.compose, folder, namespaces=not args.no_netns)
     if args.json:
         print(json.dumps(report))
     else:
         print_table(report)
-    return 0 if report["ok"] else 1
+    if report["ok"]:
+        shutil.rmtree(folder, ignore_errors=True)
+        return 0
+    print(f"the matches' run folders and logs are kept in {folder}", file=sys.stderr)
+    return 1
 
 
 if __name__ == "__main__":

@@ -172,8 +172,11 @@ class Bridge:
         self._inbox: queue.SimpleQueue = queue.SimpleQueue()
         self._decoder = Decoder(_log)
         # The lockstep beat must not lose a message when a loaded machine is slow to send (zenoh
-        # drops by default); the truth is for viewers and may be dropped.
-        lossless = {"express": True, "congestion_control": zenoh.CongestionControl.BLOCK}
+        # drops by default); the truth is for viewers and may be dropped. In realtime the newest
+        # value is what counts, as for the roles: blocking there would let one robot's dead link
+        # stall the whole world for everyone until zenoh closes that link (seconds).
+        congestion = zenoh.CongestionControl.BLOCK if mode == "lockstep" else zenoh.CongestionControl.DROP
+        lossless = {"express": True, "congestion_control": congestion}
         self._sensors = {}
         self._routes: dict[str, tuple[str, type[Message]]] = {}
         for robot in robots:

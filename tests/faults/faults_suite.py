@@ -25,8 +25,10 @@ zenoh client session on the match's hub:
   the team hub's access control on): the simulator host (``compose/sim_host.toml``) and one host per
   robot (``compose/robot.toml``, its own manager), joined by a bridge. The coordinator's link is
   cut for 10 s (``ip link set eth0 down``): ``takeover`` is the time until the other robot
-  elects itself (target 3 s), ``rejoin`` the time from the link back until the cut robot's team
-  state reaches the hub again (target 3 s).
+  elects itself (target 3 s: the stamp of its first claim, the namespaces sharing the host's
+  clock; when the hub hears that claim is in the notes, later by robot 2's lossy link),
+  ``rejoin`` the time from the link back until the cut robot's team state reaches the hub again
+  (target 3 s).
 - ``delay-loss``: in the same match, robot 2 reaches the hub only through ``cross.netproxy``
   (100 ms delay, 20 % loss); recovered when its team states reach the hub to the end and the
   match completes; the number is how much longer robot 2's longest silence on the team channel
@@ -404,22 +406,29 @@ class TeamChannel:
 
         threading.Thread(target=read, daemon=True).start()
 
-    def seen(self) -> list[tuple[float, int, int]]:
+    def seen(self) -> list[tuple[float, int, int, float]]:
+        """(arrival, robot, coordinator, the sender's stamp in wall-clock seconds) per message."""
         states = []
         for at, line in list(self.raw):
             if line.startswith("{"):
                 msg = json.loads(line)["message"]
-                states.append((at, msg["robot"], msg["coordinator"]))
+                states.append((at, msg["robot"], msg["coordinator"], msg["stamp_ns"] / 1e9))
         return states
 
-    def last_from(self, robot: int) -> tuple[float, int, int] | None:
+    def first_claim(self, robot: int, after_wall_s: float) -> float | None:
+        """The sender's stamp of the first state of ``robot`` claiming coordination after the
+        wall-clock time ``after_wall_s``."""
+        return min((stamp for _, r, c, stamp in self.seen() if r == robot and c == robot and stamp > after_wall_s),
+                   default=None)
+
+    def last_from(self, robot: int) -> tuple[float, int, int, float] | None:
         mine = [s for s in self.seen() if s[1] == robot]
         return mine[-1] if mine else None
 
     def longest_silence_s(self, robot: int, since: float, cut: list[tuple[float, float]]) -> float:
         """The longest time ``robot`` was not heard after ``since``, leaving out the silences that
         overlap one of the ``cut`` windows of its own link (those are the link-down fault's)."""
-        times = [at for at, r, _ in self.seen() if r == robot and at >= since]
+        times = [at for at, r, _, _ in self.seen() if r == robot and at >= since]
         gaps = [b - a for a, b in zip(times, times[1:])
                 if not any(a <= end and b >= start for start, end in cut)]
         return max(gaps, default=math.inf)
@@ -479,14 +488,19 @@ def deployment(net, folder: Path, cuts: int) -> tuple[list[Outcome], Ledger]:
                 break
             cut, other = agreed, 3 - agreed
             net.link(f"robot{cut}", up=False)
-            cut_at = time.monotonic()
+            cut_at, cut_wall = time.monotonic(), time.time()
             takeover.injected += 1
             rejoin.injected += 1
-            took = _until(lambda: (s := team.last_from(other)) and s[0] > cut_at and s[2] == other and s[0],
-                          LINK_DOWN_S, 0.02)
-            if took:
+            heard = _until(lambda: (s := team.last_from(other)) and s[0] > cut_at and s[2] == other and s[0],
+                           LINK_DOWN_S, 0.02)
+            elected = team.first_claim(other, cut_wall)
+            if heard and elected is not None:
+                # when the other robot elected itself (its claim's stamp; the namespaces share
+                # the host's clock), not when its claim crossed its own link (robot 2's is lossy)
                 takeover.recovered += 1
-                takeover.recovery_s.append(took - cut_at)
+                takeover.recovery_s.append(elected - cut_wall)
+                takeover.notes.append(f"robot {other} elected after {elected - cut_wall:.2f} s, "
+                                      f"heard at the hub after {heard - cut_at:.2f} s")
             time.sleep(max(0.0, cut_at + LINK_DOWN_S - time.monotonic()))
             net.link(f"robot{cut}", up=True)
             back_at = time.monotonic()
@@ -495,7 +509,6 @@ def deployment(net, folder: Path, cuts: int) -> tuple[list[Outcome], Ledger]:
             if back:
                 rejoin.recovered += 1
                 rejoin.recovery_s.append(back - back_at)
-            takeover.notes.append(f"robot {cut} cut")
         code = sim.wait(MATCH_TIMEOUT_S)
         for line in results:
             if line.startswith("{"):

@@ -23,14 +23,10 @@ run: install
 # Two passes: everything in parallel on both cores, then the tests that time recoveries and clean-ups (the
 # manager's restarts, a killed experiment, the network namespaces, the fault suite) alone, so that the other tests'
 # load cannot make them miss their deadlines.
-# The secure per-robot deployment under a cut link (tests/faults/test_faults_deployment.py) runs
-# in `make faults` only: its coordinator takeover missed twice its 3 s target once in three quiet
-# runs (issue 8 stays open on it).
 SERIAL_TESTS := tests/cross/test_cross_manager.py tests/experiment/test_experiment_run.py tests/netns tests/faults
-FAULTS_ONLY  := tests/faults/test_faults_deployment.py
 test: install
 	$(PY) -m pytest -n 2 --dist loadgroup $(addprefix --ignore=,$(SERIAL_TESTS))
-	$(PY) -m pytest $(SERIAL_TESTS) --ignore=$(FAULTS_ONLY)
+	$(PY) -m pytest $(SERIAL_TESTS)
 
 bench: install
 	$(VENV)/bin/qcbr bench retrieval --json
@@ -41,7 +37,6 @@ bench: install
 
 # The whole fault-injection suite and its table (make test runs a shortened form).
 faults: install
-	$(PY) -m pytest $(FAULTS_ONLY)
 	$(PY) tests/faults/faults_suite.py
 
 clean:

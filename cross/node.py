@@ -143,8 +143,13 @@ RoleFactory = Callable[[RoleContext], Role]
 class _Node:
     """One role inside a shell: its channels, publishers, pending steps and counters."""
 
-    def __init__(self, session: zenoh.Session, ctx: RoleContext, role: Role, inbox: queue.SimpleQueue):
+    def __init__(self, session: zenoh.Session, ctx: RoleContext, role: Role, inbox: queue.SimpleQueue,
+                 shared: bool = False):
+        """``shared``: other nodes run in this process on the same session; they hand each other
+        their messages directly (:meth:`route_locally`), so zenoh brings this node only the
+        messages of other sessions."""
         self.ctx, self.role = ctx, role
+        self.inbox = inbox
         self._check(role)
         self.deadline_s = self._deadlines(role, ctx.params)
         self.decoder = Decoder(logging.getLogger(f"cross.node.{role.name}"))
@@ -178,10 +183,13 @@ class _Node:
         self.last_tick = -1
         self.step_us: deque[float] = deque(maxlen=_STEP_TIMES_KEPT)
         self.step_us_max = 0.0
+        origin = zenoh.Locality.REMOTE if shared else zenoh.Locality.ANY
         self.subscribers = [
-            session.declare_subscriber(spec.key, self._hand_off(inbox, name))
+            session.declare_subscriber(spec.key, self._hand_off(inbox, name), allowed_origin=origin)
             for name, spec in role.inputs.items()
         ]
+        self.local: dict[str, list[tuple[_Node, str]]] = {}  # output -> (node, input) in this process
+        self.encodings = {name: str(encoding_of(spec.type)) for name, spec in role.outputs.items()}
         # Declared last: a live token means the role is listening.
         self.token = session.liveliness().declare_token(keys.liveliness_key(ctx.team, ctx.robot, role.name))
 
@@ -208,11 +216,24 @@ class _Node:
 
         return on_sample
 
-    def receive(self, name: str, sample: zenoh.Sample, now: float) -> None:
-        """Decode one sample of input ``name`` into its channel (and the trigger, if it is one)."""
+    def route_locally(self, nodes: Sequence["_Node"]) -> None:
+        """Find, for each output, the inputs of ``nodes`` (this one included) that its key
+        matches: :meth:`_step` hands them the message itself, as zenoh would have."""
+        for name, out in self.role.outputs.items():
+            published = zenoh.KeyExpr(out.key)
+            self.local[name] = [(node, input_name) for node in nodes
+                                for input_name, spec in node.role.inputs.items()
+                                if zenoh.KeyExpr(spec.key).intersects(published)]
+
+    def receive(self, name: str, sample: zenoh.Sample | tuple[str, bytes, str], now: float) -> None:
+        """Decode one sample of input ``name`` into its channel (and the trigger, if it is one);
+        a sample from a node of this process comes as ``(key, payload, encoding)``."""
         spec = self.role.inputs[name]
-        key = str(sample.key_expr)
-        msg = self.decoder.decode(key, sample.payload.to_bytes(), spec.type, str(sample.encoding))
+        if isinstance(sample, tuple):
+            key, payload, encoding = sample
+        else:
+            key, payload, encoding = str(sample.key_expr), sample.payload.to_bytes(), str(sample.encoding)
+        msg = self.decoder.decode(key, payload, spec.type, encoding)
         if msg is None:
             return
         self.inputs += 1
@@ -281,7 +302,10 @@ class _Node:
                 msg.tick = tick
             if msg.stamp_ns == 0:
                 msg.stamp_ns = stamp
-            self.publishers[name].put(encode(msg))
+            payload = encode(msg)
+            self.publishers[name].put(payload)
+            for node, input_name in self.local.get(name, ()):
+                self.inbox.put((node, input_name, (self.role.outputs[name].key, payload, self.encodings[name])))
             self.outputs += 1
 
     def beat(self) -> None:
@@ -309,9 +333,15 @@ def run_roles(
     Every role gets its channels, publishers, heartbeat and liveliness token; all share this thread.
     A node is polled when it received something or when the time it asked for has come, in the
     order of ``roles``: with many roles in one process, most have nothing to do at any moment.
+    Several roles hand each other their messages directly (still publishing them on zenoh for
+    everyone else), which spares each message a trip through zenoh's threads and back.
     """
     inbox: queue.SimpleQueue = queue.SimpleQueue()
-    nodes = [_Node(session, ctx, role, inbox) for ctx, role in roles]
+    shared = len(roles) > 1
+    nodes = [_Node(session, ctx, role, inbox, shared) for ctx, role in roles]
+    if shared:
+        for node in nodes:
+            node.route_locally(nodes)
     now = next_beat = time.monotonic()
     wake_at = {node: now for node in nodes}
     received: set[_Node] = set()

@@ -168,3 +168,45 @@ def test_in_lockstep_every_tick_of_the_trigger_gets_its_step_in_order(hub):
 def test_in_realtime_a_late_role_steps_on_the_newest_tick(hub):
     ticks = _burst_behind_a_slow_step(hub[1], "realtime")
     assert ticks[-1] == 19 and len(ticks) < 20
+
+
+class _Counter:
+    """Counts every Pose on ``cross/blue/1/echo/pong`` (a FIFO input) and answers with the count."""
+
+    name = "counter"
+
+    def __init__(self):
+        self.inputs = {"pong": Input(PONG, Pose, kind="fifo")}
+        self.outputs = {"count": Output(keys.data_key("blue", 1, "counter", "count"), Pose)}
+        self.trigger = OnTick("pong")
+        self.seen = 0
+
+    def step(self, tick, inputs):
+        self.seen += len(inputs["pong"])
+        return {"count": Pose(tick=tick, x_m=float(self.seen), y_m=0.0, theta_rad=0.0)}
+
+
+def test_roles_of_one_process_hand_each_other_every_message_once_and_still_publish_it(hub):
+    from cross.config import SessionConfig
+    from cross.session import open_session
+    from cross_roles import Echo
+
+    endpoint, session = hub
+    _, pongs = _collect(session, PONG, Pose)
+    _, counts = _collect(session, keys.data_key("blue", 1, "counter", "count"), Pose)
+    ctx = RoleContext(team="blue", robot=1, params={"kind": "fifo"})
+    shutdown = Shutdown()
+    with open_session(SessionConfig(mode="peer", listen=[], connect=[endpoint])) as shared:
+        thread = threading.Thread(target=run_roles, args=(shared, [(ctx, Echo(ctx)), (ctx, _Counter())], shutdown))
+        thread.start()
+        try:
+            assert wait_for(lambda: alive(session, keys.liveliness_key("blue", 1, "counter")), 5)
+            pub = session.declare_publisher(PING, encoding=codec.encoding_of(Pose))
+            for tick in range(5):
+                pub.put(codec.encode(Pose(tick=tick, x_m=0.0, y_m=0.0, theta_rad=0.0)))
+                assert counts.get(timeout=5).x_m == tick + 1  # the echo's pong reached the counter once
+            assert [p.tick for p in _drain(pongs)] == list(range(5))  # and it went out on zenoh too
+            assert not wait_for(lambda: not counts.empty(), 0.3)
+        finally:
+            shutdown.request()
+            thread.join(5)

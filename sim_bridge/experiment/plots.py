@@ -63,18 +63,23 @@ def goal_rates(rows: list[dict], path: Path) -> str:
 
 def retrieval_against_casebase(rows: list[dict], path: Path) -> str:
     """Median retrieval time (p95 as the upper whisker) against the number of cases, per
-    case-based strategy and scenario, measured in the running decision processes."""
+    case-based strategy and scenario, measured in the running decision processes; at one vision
+    noise level per curve, the one with the most case-base sizes (then the nearest to 1)."""
     pyplot, fig, (axes,) = _figure(1)
     for strategy in ("qcbr", "metric"):
         for scenario in sorted({r["scenario"] for r in rows}):
-            pts = sorted((r["casebase_size"], r["retrieval_us_median"], r["retrieval_us_p95"]) for r in rows
-                         if (r["strategy"], r["scenario"]) == (strategy, scenario) and r["retrieval_us_median"])
-            if not pts:
+            mine = [r for r in rows
+                    if (r["strategy"], r["scenario"]) == (strategy, scenario) and r["retrieval_us_median"]]
+            if not mine:
                 continue
+            levels = {r["vision_noise"] for r in mine}
+            noise = max(levels, key=lambda n: (sum(r["vision_noise"] == n for r in mine), -abs(n - 1.0)))
+            pts = sorted((r["casebase_size"], r["retrieval_us_median"], r["retrieval_us_p95"]) for r in mine
+                         if r["vision_noise"] == noise)
             sizes, medians, p95s = zip(*pts)
             axes.errorbar(sizes, medians, yerr=[[0] * len(pts), [p - m for m, p in zip(medians, p95s)]],
                           marker="o" if scenario == "midfield" else "s", capsize=3,
-                          color=STRATEGY_COLOURS[strategy], label=f"{strategy} {scenario}")
+                          color=STRATEGY_COLOURS[strategy], label=f"{strategy} {scenario} (noise {noise:g})")
     axes.set_xlabel("cases in the case base")
     axes.set_ylabel("retrieval time µs (median, p95)")
     axes.set_yscale("log")

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import socket
 from collections.abc import Mapping
 from typing import Annotated, Any, Literal
 
@@ -30,6 +31,14 @@ LOOPBACK_ANY_PORT = "tcp/127.0.0.1:0"
 
 Mode = Literal["peer", "client", "router"]
 _MODES = ("peer", "client", "router")
+
+
+def free_port(kind: int = socket.SOCK_STREAM) -> int:
+    """A loopback port that nothing holds now (TCP, or UDP with ``socket.SOCK_DGRAM``): for a
+    launch's hub, a benchmark's probe, a test's session."""
+    with socket.socket(socket.AF_INET, kind) as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
 
 
 class ConfigError(ValueError):

@@ -26,7 +26,6 @@ import argparse
 import json
 import os
 import queue
-import socket
 import statistics
 import subprocess
 import sys
@@ -40,7 +39,7 @@ import zenoh
 
 from cross import keys
 from cross.codec import Decoder
-from cross.config import SessionConfig
+from cross.config import SessionConfig, free_port
 from cross.messages import Camera, Clock, Command
 from cross.session import open_session
 
@@ -50,12 +49,6 @@ _COMMANDS = "cross/*/*/control/command"
 _CPU_SAMPLE_S = 0.5
 _CLOCK_TICKS_PER_S = os.sysconf("SC_CLK_TCK")
 _CAMERAS = "cross/sim/*/*/camera"
-
-
-def _free_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        return sock.getsockname()[1]
 
 
 @dataclass
@@ -127,7 +120,7 @@ def _percentiles(values: list[float]) -> dict[str, float]:
 def play(seed: int, trial: int, single_process: bool, sets: Sequence[str] = (), compose: Path = MATCH) -> dict:
     """One launch of ``compose`` playing trial ``trial`` of ``seed`` (with the ``cross launch --set``
     overrides ``sets``); its figures."""
-    port = _free_port()
+    port = free_port()
     hub = f"tcp/127.0.0.1:{port}"
     command = [sys.executable, "-m", "cross.cli", "launch", str(compose), "--json",
                "--set", f'zenoh.listen=["{hub}"]', "--set", "trials=1",

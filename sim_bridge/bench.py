@@ -18,14 +18,13 @@ import json
 import os
 import queue
 import signal
-import socket
 import subprocess
 import sys
 import time
 
 from cross import keys
 from cross.codec import Decoder
-from cross.config import SessionConfig
+from cross.config import SessionConfig, free_port
 from cross.messages import Clock
 from cross.session import open_session
 from sim_bridge.constants import CONTROL_DT_S
@@ -56,12 +55,6 @@ def physics_realtime_factor(sim_s: float = PHYSICS_SIM_S, seed: int = 0) -> floa
     return simulated / wall
 
 
-def _free_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        return sock.getsockname()[1]
-
-
 def _stop(process: subprocess.Popen) -> None:
     if process.poll() is None:
         os.killpg(process.pid, signal.SIGTERM)
@@ -74,7 +67,7 @@ def _stop(process: subprocess.Popen) -> None:
 
 def lockstep_realtime_factor(trials: int = LOCKSTEP_TRIALS, seed: int = 0) -> float:
     """Simulated over wall seconds of the bridge in lockstep with four stand-in processes."""
-    endpoint = f"tcp/127.0.0.1:{_free_port()}"
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
     robots = [placement.key for placement in load_scenario(SCENARIO).robots]
     beats: queue.SimpleQueue = queue.SimpleQueue()
     decoder = Decoder()

@@ -21,7 +21,6 @@ import json
 import os
 import queue
 import signal
-import socket
 import subprocess
 import sys
 import threading
@@ -33,7 +32,7 @@ from typing import Callable, Iterator
 
 import msgspec
 
-from cross.config import SessionConfig
+from cross.config import SessionConfig, free_port
 from cross.session import open_session
 from cross.shutdown import Shutdown
 from sim_bridge.experiment.casebase import shipped_size, write_situations
@@ -107,12 +106,6 @@ def missing_runs(log: TrialLog, cell: Cell, plan: Plan) -> list[range]:
         else:
             runs.append(range(t, t + 1))
     return runs
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def launch_command(plan: Plan, cell: Cell, trials: range, hub_port: int, runner_endpoint: str,

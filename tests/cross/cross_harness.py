@@ -7,7 +7,6 @@ from __future__ import annotations
 import contextlib
 import os
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -15,18 +14,12 @@ from collections.abc import Callable
 from pathlib import Path
 
 from cross import codec, keys
-from cross.config import SessionConfig
+from cross.config import SessionConfig, free_port
 from cross.messages import Status
 from cross.session import open_session
 
 HERE = Path(__file__).resolve().parent
 DATA = HERE / "data"
-
-
-def free_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        return sock.getsockname()[1]
 
 
 def endpoint(port: int) -> str:

@@ -1,20 +1,13 @@
 """Retrievals heard over real zenoh sessions and placed in their trials by the referee's ticks."""
 
-import socket
 import time
 
 from cross.codec import encode, encoding_of
-from cross.config import SessionConfig
+from cross.config import SessionConfig, free_port
 from cross.keys import SIM_REFEREE
 from cross.messages import Action, Intent, Referee, RetrievalRecord
 from cross.session import open_session
 from sim_bridge.experiment.retrievals import RetrievalLedger
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def intent(tick, time_us=None, case="c"):

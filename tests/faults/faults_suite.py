@@ -50,7 +50,6 @@ import math
 import os
 import shutil
 import signal
-import socket
 import subprocess
 import sys
 import tempfile
@@ -66,7 +65,7 @@ import zenoh
 
 from cross import keys
 from cross.codec import Decoder, encode, encoding_of
-from cross.config import ConfigError, SessionConfig
+from cross.config import ConfigError, SessionConfig, free_port
 from cross.messages import Heartbeat, Pose, Status
 from cross.session import open_session
 
@@ -86,12 +85,6 @@ RELAY_PORT = 17447
 LINK_DOWN_S = 10.0
 COMMAND_GAP_TARGET_S = 3.0
 MATCH_TIMEOUT_S = 400.0
-
-
-def _free_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        return sock.getsockname()[1]
 
 
 def _until(predicate: Callable[[], object], timeout_s: float, every_s: float = 0.05):
@@ -130,7 +123,7 @@ class Match:
 
     def __init__(self, compose: Path, folder: Path, ledger: Ledger, port: int | None = None,
                  overrides: tuple[str, ...] = ()) -> None:
-        self.port = port or _free_port()
+        self.port = port or free_port()
         self.hub = f"tcp/127.0.0.1:{self.port}"
         self.ledger = ledger
         self.folder = folder

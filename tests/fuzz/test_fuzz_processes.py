@@ -7,7 +7,6 @@ import importlib
 import json
 import os
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -19,7 +18,7 @@ import pytest
 import zenoh
 
 from cross.codec import Decoder
-from cross.config import SessionConfig
+from cross.config import SessionConfig, free_port
 from cross.messages import Command, Head, Heartbeat, Truth
 from cross.node import RoleContext
 from cross.session import open_session
@@ -28,12 +27,6 @@ from fuzz_payloads import bad_payloads
 ROLES = ("vision", "localization", "decision", "planning", "control", "communication")
 PARAMS = {"strategy": "reactive", "team_robots": [1, 2], "mode": "lockstep"}
 SCENARIO = Path(__file__).resolve().parents[2] / "sim_bridge" / "scenarios" / "midfield.toml"
-
-
-def _free_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        return sock.getsockname()[1]
 
 
 def _concrete(key_expr: str) -> str:
@@ -74,7 +67,7 @@ def _fuzz(session: zenoh.Session, inputs: dict[str, list[tuple[str, type]]], rng
 
 @pytest.mark.slow
 def test_every_role_survives_bad_input_on_every_key_and_counts_it(tmp_path):
-    hub = f"tcp/127.0.0.1:{_free_port()}"
+    hub = f"tcp/127.0.0.1:{free_port()}"
     beats: dict[str, Heartbeat] = {}
     inbox: deque = deque()
     procs = {}
@@ -123,7 +116,7 @@ def test_every_role_survives_bad_input_on_every_key_and_counts_it(tmp_path):
 
 @pytest.mark.slow
 def test_the_bridge_survives_bad_commands_and_heads_and_its_world_stays_finite(tmp_path):
-    hub = f"tcp/127.0.0.1:{_free_port()}"
+    hub = f"tcp/127.0.0.1:{free_port()}"
     scenario = tmp_path / "short.toml"
     scenario.write_text(SCENARIO.read_text().replace("time_limit_s = 60.0", "time_limit_s = 3.0"))
     truths: deque[bytes] = deque()

@@ -14,15 +14,9 @@ from collections import deque
 import numpy as np
 import pytest
 
-from cross.config import ConfigError, SessionConfig
+from cross.config import ConfigError, SessionConfig, free_port
 from cross.netproxy import Impairment, LinkStats, _Stream
 from cross.session import open_session
-
-
-def _free_port(kind: int = socket.SOCK_STREAM) -> int:
-    with socket.socket(socket.AF_INET, kind) as sock:
-        sock.bind(("127.0.0.1", 0))
-        return sock.getsockname()[1]
 
 
 def _dues(seed: int, loss: float, n: int = 5000) -> tuple[list[float], LinkStats]:
@@ -99,7 +93,7 @@ def _joined(cfg: SessionConfig, attempts: int = 20):
 def _through_relay(protocol: str, count: int, *flags: str) -> tuple[list[tuple[int, float]], dict]:
     """Puts ``count`` numbered messages through the relay; what arrived (number, one-way latency)."""
     kind = socket.SOCK_DGRAM if protocol == "udp" else socket.SOCK_STREAM
-    hub_port, relay_port = _free_port(kind), _free_port(kind)
+    hub_port, relay_port = free_port(kind), free_port(kind)
     relay = _Relay(relay_port, hub_port, *flags, *(["--udp"] if protocol == "udp" else []))
     arrived: deque[tuple[int, float]] = deque()
     try:

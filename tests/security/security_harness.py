@@ -3,7 +3,6 @@ and what each session heard (bounded waits only)."""
 
 from __future__ import annotations
 
-import socket
 import time
 from collections import deque
 from collections.abc import Callable
@@ -12,15 +11,9 @@ from pathlib import Path
 import zenoh
 
 from cross import security
-from cross.config import SessionConfig
+from cross.config import SessionConfig, free_port
 
 TEAMS = ["blue", "red"]
-
-
-def free_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        return sock.getsockname()[1]
 
 
 def hub_config(port: int, creds: Path) -> SessionConfig:

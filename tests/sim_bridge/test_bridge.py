@@ -6,7 +6,6 @@ import json
 import os
 import queue
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -17,7 +16,7 @@ from sim_helpers import scenario_toml
 
 from cross import keys
 from cross.codec import Decoder, encode, encoding_of
-from cross.config import SessionConfig
+from cross.config import SessionConfig, free_port
 from cross.messages import Clock, Command, Referee
 from cross.session import open_session
 from sim_bridge.bridge import PROGRESS_FILE, Progress
@@ -27,12 +26,6 @@ from sim_bridge.trial import Trial
 
 ROBOTS = [("blue", 1, -2.0, 0.0, 0.0), ("red", 1, 2.0, 1.0, 3.14)]
 WAIT_S = 20.0  # upper bound of every wait for the bridge (start-up included)
-
-
-def free_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        return sock.getsockname()[1]
 
 
 @pytest.fixture

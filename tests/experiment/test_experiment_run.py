@@ -23,6 +23,15 @@ def experiment(out: Path, *extra: str) -> subprocess.Popen:
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
+def until_first_trial(runner: subprocess.Popen, log: Path, timeout_s: float = 400) -> None:
+    """Wait until ``log`` holds a finished trial, ``runner`` ended, or ``timeout_s`` passed."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline and runner.poll() is None:
+        if log.exists() and log.read_bytes().count(b"\n") >= 1:
+            return
+        time.sleep(0.2)
+
+
 def processes_naming(text: str) -> list[int]:
     """Pids of live processes whose command line mentions ``text`` (this test's own folder)."""
     found = []
@@ -44,11 +53,7 @@ def test_killed_experiment_resumes_without_losing_or_repeating_a_trial(tmp_path)
     out = tmp_path / "out"
     first = experiment(out, "--no-plots")
     log = out / "trials.jsonl"
-    deadline = time.monotonic() + 400
-    while time.monotonic() < deadline and first.poll() is None:
-        if log.exists() and log.read_bytes().count(b"\n") >= 1:
-            break
-        time.sleep(0.2)
+    until_first_trial(first, log)
     assert first.poll() is None, first.stderr.read()
     first.send_signal(signal.SIGKILL)
     first.communicate(timeout=30)
@@ -97,11 +102,7 @@ def test_ctrl_c_stops_the_launch_keeps_the_trials_and_reports_them(tmp_path):
     out = tmp_path / "out"
     runner = experiment(out, "--no-plots", "--trials", "3")
     log = out / "trials.jsonl"
-    deadline = time.monotonic() + 400
-    while time.monotonic() < deadline and runner.poll() is None:
-        if log.exists() and log.read_bytes().count(b"\n") >= 1:
-            break
-        time.sleep(0.2)
+    until_first_trial(runner, log)
     runner.send_signal(signal.SIGINT)
     stdout, stderr = runner.communicate(timeout=120)
     assert runner.returncode == 130, stderr

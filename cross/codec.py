@@ -42,7 +42,8 @@ def encoding_of(cls: type[Message]) -> zenoh.Encoding:
 
 
 @functools.cache
-def _encoding_text(cls: type[Message]) -> str:
+def encoding_text(cls: type[Message]) -> str:
+    """:func:`encoding_of` as the text a received sample's encoding reads as."""
     return str(encoding_of(cls))
 
 
@@ -73,8 +74,8 @@ class Decoder:
         the encoding of ``cls`` (schema included), plain ``application/msgpack``, or zenoh's default
         (no encoding stated), and the bytes must then decode as ``cls``.
         """
-        if encoding is not None and encoding not in (ENCODING, _UNSTATED) and encoding != _encoding_text(cls):
-            self._fail(key, f"encoding {encoding!r}, expected {_encoding_text(cls)!r}")
+        if encoding is not None and encoding not in (ENCODING, _UNSTATED) and encoding != encoding_text(cls):
+            self._fail(key, f"encoding {encoding!r}, expected {encoding_text(cls)!r}")
             return None
         try:
             msg = _decoder_for(cls).decode(payload)

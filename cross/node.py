@@ -70,7 +70,7 @@ import zenoh
 
 from cross import keys
 from cross.channels import Fifo, LatestValue, Synchronised
-from cross.codec import Decoder, encode, encoding_of
+from cross.codec import Decoder, encode, encoding_of, encoding_text
 from cross.config import ConfigError, SessionConfig, add_session_flags, session_config
 from cross.messages import Heartbeat, Message
 from cross.session import open_session
@@ -189,7 +189,6 @@ class _Node:
             for name, spec in role.inputs.items()
         ]
         self.local: dict[str, list[tuple[_Node, str]]] = {}  # output -> (node, input) in this process
-        self.encodings = {name: str(encoding_of(spec.type)) for name, spec in role.outputs.items()}
         # Declared last: a live token means the role is listening.
         self.token = session.liveliness().declare_token(keys.liveliness_key(ctx.team, ctx.robot, role.name))
 
@@ -304,8 +303,11 @@ class _Node:
                 msg.stamp_ns = stamp
             payload = encode(msg)
             self.publishers[name].put(payload)
-            for node, input_name in self.local.get(name, ()):
-                self.inbox.put((node, input_name, (self.role.outputs[name].key, payload, self.encodings[name])))
+            if local := self.local.get(name):
+                out = self.role.outputs[name]
+                handed = (out.key, payload, encoding_text(out.type))
+                for node, input_name in local:
+                    self.inbox.put((node, input_name, handed))
             self.outputs += 1
 
     def beat(self) -> None:

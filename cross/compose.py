@@ -90,6 +90,10 @@ class Process(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     heartbeat: bool = True  # it runs a node shell: watch its heartbeat for hangs
     restart: Literal["on-failure", "always", "never"] | None = None  # default: run.restart.policy
     user: str = ""  # in a secure launch, the credential it presents (e.g. "sim", "observer")
+    # With run.single_process (and no credentials), the roles run inside this process, on its
+    # session: its module takes them as `--units-json` (the simulator does, sparing every
+    # sensor and command a trip between two processes).
+    hosts_roles: bool = False
 
 
 class Robots(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
@@ -355,9 +359,19 @@ def role_units(compose: Compose) -> list[dict[str, Any]]:
     ]
 
 
+def _roles_host(compose: Compose, specs: list[ProcessSpec]) -> ProcessSpec | None:
+    """The process that runs a single-process launch's roles itself: the first with
+    ``hosts_roles``, unless the launch is secure (each credential names one user, and the roles
+    present their team's)."""
+    if compose.zenoh.credentials:
+        return None
+    return next((spec for proc, spec in zip(compose.process, specs) if proc.hosts_roles), None)
+
+
 def processes(compose: Compose) -> list[ProcessSpec]:
     """The processes of a launch in start order: ``[[process]]`` entries, then the roles (one
-    process each, or a single ``roles`` process when ``run.single_process``)."""
+    process each; with ``run.single_process``, all inside the ``[[process]]`` that
+    ``hosts_roles``, or else in a single ``roles`` process)."""
     python = sys.executable
     policy = compose.run.restart.policy
     specs = []
@@ -374,10 +388,14 @@ def processes(compose: Compose) -> list[ProcessSpec]:
         ))
     units = role_units(compose)
     if compose.run.single_process and units:
-        specs.append(ProcessSpec(
-            name="roles", argv=[python, "-m", "cross.multirole", "--units-json", json.dumps(units)],
-            env=_credential_env(compose, units[0]["team"]), restart=policy,
-        ))
+        host = _roles_host(compose, specs)
+        if host is not None:
+            host.argv += ["--units-json", json.dumps(units)]
+        else:
+            specs.append(ProcessSpec(
+                name="roles", argv=[python, "-m", "cross.multirole", "--units-json", json.dumps(units)],
+                env=_credential_env(compose, units[0]["team"]), restart=policy,
+            ))
         return specs
     for unit in units:
         specs.append(ProcessSpec(

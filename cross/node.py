@@ -140,6 +140,13 @@ class RoleContext:
 RoleFactory = Callable[[RoleContext], Role]
 
 
+class Receiver(Protocol):
+    """What the inbox hands a sample to: a node, or another part of the process that attached
+    to the loop (:meth:`NodeLoop.attach`)."""
+
+    def receive(self, name: str, sample: zenoh.Sample | tuple[str, bytes, str], now: float) -> None: ...
+
+
 class _Node:
     """One role inside a shell: its channels, publishers, pending steps and counters."""
 
@@ -188,7 +195,7 @@ class _Node:
             session.declare_subscriber(spec.key, self._hand_off(inbox, name), allowed_origin=origin)
             for name, spec in role.inputs.items()
         ]
-        self.local: dict[str, list[tuple[_Node, str]]] = {}  # output -> (node, input) in this process
+        self.local: dict[str, list[tuple[Receiver, str]]] = {}  # output -> (receiver, input) in this process
         # Declared last: a live token means the role is listening.
         self.token = session.liveliness().declare_token(keys.liveliness_key(ctx.team, ctx.robot, role.name))
 
@@ -215,14 +222,14 @@ class _Node:
 
         return on_sample
 
-    def route_locally(self, nodes: Sequence["_Node"]) -> None:
-        """Find, for each output, the inputs of ``nodes`` (this one included) that its key
-        matches: :meth:`_step` hands them the message itself, as zenoh would have."""
+    def route_locally(self, inputs: Sequence[tuple[Receiver, str, str]]) -> None:
+        """Find, for each output, which of the process's ``inputs`` (``(receiver, input name, key
+        expression)``, this node's own included) its key matches: :meth:`_step` hands them the
+        message itself, as zenoh would have."""
         for name, out in self.role.outputs.items():
             published = zenoh.KeyExpr(out.key)
-            self.local[name] = [(node, input_name) for node in nodes
-                                for input_name, spec in node.role.inputs.items()
-                                if zenoh.KeyExpr(spec.key).intersects(published)]
+            self.local[name] = [(receiver, input_name) for receiver, input_name, key in inputs
+                                if zenoh.KeyExpr(key).intersects(published)]
 
     def receive(self, name: str, sample: zenoh.Sample | tuple[str, bytes, str], now: float) -> None:
         """Decode one sample of input ``name`` into its channel (and the trigger, if it is one);
@@ -324,53 +331,102 @@ class _Node:
         )
 
 
+class NodeLoop:
+    """Roles on one session, in one thread: the node shell's loop, one turn at a time.
+
+    Every role gets its channels, publishers, heartbeat and liveliness token. A node is polled
+    when it received something or when the time it asked for has come, in the order of ``roles``:
+    with many roles in one process, most have nothing to do at any moment. With several roles, or
+    ``hosted`` (another part of this process attaches to the loop), everything in the process hands
+    each other their messages directly (still publishing them on zenoh for everyone else), which
+    spares each message a trip through zenoh's threads and back; zenoh then brings the nodes only
+    the messages of other sessions.
+    """
+
+    def __init__(self, session: zenoh.Session, roles: Sequence[tuple[RoleContext, Role]],
+                 heartbeat_period_s: float = HEARTBEAT_PERIOD_S, hosted: bool = False) -> None:
+        self.inbox: queue.SimpleQueue = queue.SimpleQueue()
+        self.shared = len(roles) > 1 or hosted
+        self.nodes = [_Node(session, ctx, role, self.inbox, self.shared) for ctx, role in roles]
+        self._inputs: list[tuple[Receiver, str, str]] = [
+            (node, name, spec.key) for node in self.nodes for name, spec in node.role.inputs.items()]
+        self._delivery: dict[str, list[tuple[Receiver, str]]] = {}
+        self._route()
+        self.heartbeat_period_s = heartbeat_period_s
+        now = time.monotonic()
+        self._next_beat = now
+        self._wake_at = {node: now for node in self.nodes}
+        self._received: set[_Node] = set()
+
+    def attach(self, receiver: Receiver, inputs: Mapping[str, str]) -> None:
+        """Hand ``receiver`` every message that a node of this loop publishes on one of the keys
+        of ``inputs`` (``{input name: key expression}``), as ``receiver.receive(name, (key,
+        payload, encoding), now)``; the receiver's own zenoh subscribers should take only remote
+        samples, which it may put in :attr:`inbox` as ``(receiver, name, sample)``."""
+        if not self.shared:
+            raise ValueError("attach: this loop was not made hosted, so its nodes take local samples from zenoh too")
+        self._inputs += [(receiver, name, key) for name, key in inputs.items()]
+        self._delivery.clear()
+        self._route()
+
+    def _route(self) -> None:
+        if self.shared:
+            for node in self.nodes:
+                node.route_locally(self._inputs)
+
+    def deliver(self, key: str, payload: bytes, encoding: str) -> None:
+        """Hand a message published in this process outside the nodes (by a receiver that
+        attached) to every node input whose key matches ``key``, as zenoh would have."""
+        targets = self._delivery.get(key)
+        if targets is None:
+            published = zenoh.KeyExpr(key)
+            targets = self._delivery[key] = [(r, name) for r, name, k in self._inputs
+                                             if isinstance(r, _Node) and zenoh.KeyExpr(k).intersects(published)]
+        handed = (key, payload, encoding)
+        for receiver, name in targets:
+            self.inbox.put((receiver, name, handed))
+
+    def turn(self, until: float) -> None:
+        """Publish the heartbeats that are due, take the steps that are due or ready, then wait
+        for the inbox until ``until`` at most (or until a node or a heartbeat is due) and take in
+        everything waiting."""
+        now = time.monotonic()
+        if now >= self._next_beat:
+            for node in self.nodes:
+                node.beat()
+            self._next_beat = now + self.heartbeat_period_s
+        wake_at, received = self._wake_at, self._received
+        for node in self.nodes:
+            if node in received or now >= wake_at[node]:
+                wake_at[node] = node.poll(now)
+        received.clear()
+        wake = min(until, self._next_beat, min(wake_at.values(), default=until))
+        try:
+            item = self.inbox.get(timeout=max(0.0, wake - time.monotonic()))
+        except queue.Empty:
+            return
+        now = time.monotonic()
+        while item is not None:
+            receiver, name, sample = item
+            receiver.receive(name, sample, now)
+            if isinstance(receiver, _Node):
+                received.add(receiver)
+            try:
+                item = self.inbox.get_nowait()
+            except queue.Empty:
+                item = None
+
+
 def run_roles(
     session: zenoh.Session,
     roles: Sequence[tuple[RoleContext, Role]],
     shutdown: Shutdown,
     heartbeat_period_s: float = HEARTBEAT_PERIOD_S,
 ) -> None:
-    """Run ``roles`` on ``session`` until ``shutdown`` is requested.
-
-    Every role gets its channels, publishers, heartbeat and liveliness token; all share this thread.
-    A node is polled when it received something or when the time it asked for has come, in the
-    order of ``roles``: with many roles in one process, most have nothing to do at any moment.
-    Several roles hand each other their messages directly (still publishing them on zenoh for
-    everyone else), which spares each message a trip through zenoh's threads and back.
-    """
-    inbox: queue.SimpleQueue = queue.SimpleQueue()
-    shared = len(roles) > 1
-    nodes = [_Node(session, ctx, role, inbox, shared) for ctx, role in roles]
-    if shared:
-        for node in nodes:
-            node.route_locally(nodes)
-    now = next_beat = time.monotonic()
-    wake_at = {node: now for node in nodes}
-    received: set[_Node] = set()
+    """Run ``roles`` on ``session`` (a :class:`NodeLoop`) until ``shutdown`` is requested."""
+    loop = NodeLoop(session, roles, heartbeat_period_s)
     while not shutdown:
-        now = time.monotonic()
-        if now >= next_beat:
-            for node in nodes:
-                node.beat()
-            next_beat = now + heartbeat_period_s
-        for node in nodes:
-            if node in received or now >= wake_at[node]:
-                wake_at[node] = node.poll(now)
-        received.clear()
-        wake = min(next_beat, now + _IDLE_WAKE_S, min(wake_at.values()))
-        try:
-            item = inbox.get(timeout=max(0.0, wake - time.monotonic()))
-        except queue.Empty:
-            continue
-        now = time.monotonic()
-        while item is not None:
-            node, name, sample = item
-            node.receive(name, sample, now)
-            received.add(node)
-            try:
-                item = inbox.get_nowait()
-            except queue.Empty:
-                item = None
+        loop.turn(time.monotonic() + _IDLE_WAKE_S)
 
 
 def _param_value(text: str) -> Any:

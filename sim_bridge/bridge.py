@@ -23,7 +23,9 @@ run folder, the next trial and tick, written as each trial ends: a bridge restar
 launch (after a crash or a kill) goes on from the trial that was cut, never replaying a finished one,
 and its ticks go on counting. SIGINT/SIGTERM abort the running trial (the referee says ``aborted``), close the
 session and exit 0. The settings come from the flags, or from ``--params-json`` as the ``cross``
-manager passes a compose file's parameters (see :class:`Params`). User errors print one
+manager passes a compose file's parameters (see :class:`Params`). With ``--units-json`` (a
+single-process launch) the robots' roles run inside this process on its session, as
+:mod:`cross.multirole` would run them: same keys, same steps, messages handed over directly. User errors print one
 ``error:`` line and exit 2::
 
     python -m sim_bridge.bridge --scenario midfield --seed 1 --trials 10 --mode lockstep \\
@@ -50,10 +52,11 @@ import msgspec
 import zenoh
 
 from cross import keys
-from cross.codec import Decoder, encode, encoding_of
+from cross.codec import Decoder, encode, encoding_of, encoding_text
 from cross.config import ConfigError, add_session_flags, session_config
 from cross.messages import Camera, Clock, Command, Head, Heartbeat, Imu, Message, Odometry, Referee, Truth
-from cross.node import HEARTBEAT_PERIOD_S
+from cross.multirole import Unit, build
+from cross.node import HEARTBEAT_PERIOD_S, NodeLoop
 from cross.session import open_session
 from cross.shutdown import Shutdown
 from sim_bridge.constants import CONTROL_DT_S
@@ -164,12 +167,19 @@ class Options:
 
 
 class Bridge:
-    """The zenoh side: publishers of the sensors, subscribers of commands and heads."""
+    """The zenoh side: publishers of the sensors, subscribers of commands and heads.
 
-    def __init__(self, session: zenoh.Session, robots: list[str], mode: Literal["lockstep", "realtime"]) -> None:
+    With ``roles`` (a hosted :class:`~cross.node.NodeLoop` on the same session: a single-process
+    launch), the bridge and the roles hand each other their messages directly, and the bridge's
+    waits run the roles' loop; zenoh still carries every message to and from other processes.
+    """
+
+    def __init__(self, session: zenoh.Session, robots: list[str], mode: Literal["lockstep", "realtime"],
+                 roles: NodeLoop | None = None) -> None:
         self.mode = mode
         self.commands = Commands(robots)
-        self._inbox: queue.SimpleQueue = queue.SimpleQueue()
+        self._roles = roles
+        self._inbox: queue.SimpleQueue = queue.SimpleQueue() if roles is None else roles.inbox
         self._decoder = Decoder(_log)
         # The lockstep beat must not lose a message when a loaded machine is slow to send (zenoh
         # drops by default); the truth is for viewers and may be dropped. In realtime the newest
@@ -182,15 +192,21 @@ class Bridge:
         for robot in robots:
             team, number = robot.split("/")
             self._sensors[robot] = tuple(
-                session.declare_publisher(keys.sim_key(team, number, name), encoding=encoding_of(cls), **lossless)
+                _Publisher(session, keys.sim_key(team, number, name), cls, lossless, roles)
                 for name, cls in (("camera", Camera), ("imu", Imu), ("odometry", Odometry))
             )
             self._routes[keys.data_key(team, number, "control", "command")] = (robot, Command)
             self._routes[keys.data_key(team, number, "vision", "head")] = (robot, Head)
-        self._truth = session.declare_publisher(keys.SIM_TRUTH, encoding=encoding_of(Truth), express=True)
-        self._referee = session.declare_publisher(keys.SIM_REFEREE, encoding=encoding_of(Referee), **lossless)
-        self._clock = session.declare_publisher(keys.SIM_CLOCK, encoding=encoding_of(Clock), **lossless)
-        self._subscribers = [session.declare_subscriber(key, self._inbox.put) for key in self._routes]
+        self._truth = _Publisher(session, keys.SIM_TRUTH, Truth, {"express": True}, roles)
+        self._referee = _Publisher(session, keys.SIM_REFEREE, Referee, lossless, roles)
+        self._clock = _Publisher(session, keys.SIM_CLOCK, Clock, lossless, roles)
+        if roles is None:
+            self._subscribers = [session.declare_subscriber(key, self._inbox.put) for key in self._routes]
+        else:
+            # zenoh brings only other processes' commands; the hosted roles' come from the loop
+            self._subscribers = [session.declare_subscriber(key, self._hand_off(key), allowed_origin=zenoh.Locality.REMOTE)
+                                 for key in self._routes]
+            roles.attach(self, {key: key for key in self._routes})
         self._token = session.liveliness().declare_token(keys.SIM_LIVELINESS)
         # Its heartbeat, like a node's, carries what it refused: the manager shows it in status.
         self._heartbeat = session.declare_publisher(keys.SIM_HEARTBEAT, encoding=encoding_of(Heartbeat))
@@ -217,27 +233,31 @@ class Bridge:
             for publisher, message in ((camera, obs.cameras[robot]), (imu, obs.imus[robot]),
                                        (odometry, obs.odometries[robot])):
                 message.stamp_ns = stamp
-                publisher.put(encode(message))
+                publisher.put(message)
         obs.truth.stamp_ns = obs.referee.stamp_ns = stamp
-        self._truth.put(encode(obs.truth))
-        self._referee.put(encode(obs.referee))
-        self._clock.put(encode(Clock(tick=obs.tick, stamp_ns=stamp, sim_time_s=obs.sim_time_s, dt_s=CONTROL_DT_S,
-                                     trial=trial, mode=self.mode)))
+        self._truth.put(obs.truth)
+        self._referee.put(obs.referee)
+        self._clock.put(Clock(tick=obs.tick, stamp_ns=stamp, sim_time_s=obs.sim_time_s, dt_s=CONTROL_DT_S,
+                              trial=trial, mode=self.mode))
         self._tick = obs.tick
         self._ticks += 1
         self.beat()
 
     def publish_referee(self, referee: Referee) -> None:
         referee.stamp_ns = time.time_ns()
-        self._referee.put(encode(referee))
+        self._referee.put(referee)
 
     def receive_until(self, wake_at: float) -> None:
         """Take in samples until the monotonic time ``wake_at`` (at most ``_WAKE_S`` from now) or
-        until one arrives, and every sample already waiting."""
+        until one arrives, and every sample already waiting; with hosted roles, one turn of their
+        loop (which hands this bridge its samples)."""
         self.beat()
-        timeout = max(0.0, min(wake_at - time.monotonic(), _WAKE_S))
+        until = min(wake_at, time.monotonic() + _WAKE_S)
+        if self._roles is not None:
+            self._roles.turn(until)
+            return
         try:
-            sample = self._inbox.get(timeout=timeout)
+            sample = self._inbox.get(timeout=max(0.0, until - time.monotonic()))
         except queue.Empty:
             return
         while sample is not None:
@@ -247,15 +267,43 @@ class Bridge:
             except queue.Empty:
                 sample = None
 
-    def _take(self, sample) -> None:
+    def _hand_off(self, key: str):
+        def on_sample(sample: zenoh.Sample) -> None:
+            self._inbox.put((self, key, sample))
+
+        return on_sample
+
+    def receive(self, name: str, sample: zenoh.Sample | tuple[str, bytes, str], now: float) -> None:
+        """A sample the hosted roles' loop hands over (:class:`cross.node.Receiver`)."""
+        self._take(sample)
+
+    def _take(self, sample: zenoh.Sample | tuple[str, bytes, str]) -> None:
         self._inputs += 1
-        key = str(sample.key_expr)
+        if isinstance(sample, tuple):
+            key, payload, encoding = sample
+        else:
+            key, payload, encoding = str(sample.key_expr), sample.payload.to_bytes(), str(sample.encoding)
         robot, cls = self._routes[key]
-        message = self._decoder.decode(key, sample.payload.to_bytes(), cls, str(sample.encoding))
+        message = self._decoder.decode(key, payload, cls, encoding)
         if isinstance(message, Command):
             self.commands.put_command(robot, message)
         elif isinstance(message, Head):
             self.commands.put_head(robot, message)
+
+
+class _Publisher:
+    """One key's zenoh publisher, which also hands each message to the hosted roles, if any."""
+
+    def __init__(self, session: zenoh.Session, key: str, cls: type[Message], options: dict,
+                 roles: NodeLoop | None) -> None:
+        self.key, self.roles, self.encoding = key, roles, encoding_text(cls)
+        self.publisher = session.declare_publisher(key, encoding=encoding_of(cls), **options)
+
+    def put(self, message: Message) -> None:
+        payload = encode(message)
+        self.publisher.put(payload)
+        if self.roles is not None:
+            self.roles.deliver(self.key, payload, self.encoding)
 
 
 class TrialRunner:
@@ -484,8 +532,17 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--tag", action="append", metavar="KEY=VALUE",
                         help="copied into every result line, e.g. strategy=qcbr; repeatable")
     parser.add_argument("--params-json", default="{}", help="the settings as a JSON object (the manager's way)")
+    parser.add_argument("--units-json", default="[]",
+                        help="roles to run inside this process, as cross.multirole takes them (a single-process launch)")
     add_session_flags(parser)
     return parser
+
+
+def _units(text: str) -> list[Unit]:
+    try:
+        return msgspec.json.decode(text, type=list[Unit])
+    except (msgspec.DecodeError, msgspec.ValidationError) as error:
+        raise UsageError(f"--units-json: {error}") from None
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -495,11 +552,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     results = take_stdout_for_results()
     try:
         options = parse_options(args)
+        units = _units(args.units_json)
         cfg = session_config(args, metadata={"role": "bridge"})
         robots = [r for r in _robot_keys(options.scenario) if r not in options.absent]
+        roles = build(units)
         shutdown = Shutdown().install()
         with open_session(cfg) as session:
-            bridge = Bridge(session, robots, options.mode)
+            loop = NodeLoop(session, roles, hosted=True) if roles else None
+            bridge = Bridge(session, robots, options.mode, loop)
             TrialRunner(options, bridge, shutdown, results).run(progress_path())
     except (ScenarioError, UsageError, ConfigError, keys.KeyChunkError) as error:
         print(f"error: {error}", file=sys.stderr)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -13,6 +14,7 @@ from cross.cli import main
 from cross_harness import DATA, child_env
 
 MATCH = DATA / "match_like.toml"
+SHIPPED_MATCH = Path(__file__).resolve().parents[2] / "compose" / "match.toml"
 
 
 def _argv_params(spec):
@@ -33,11 +35,19 @@ def test_a_match_expands_into_the_simulator_then_one_process_per_robot_role():
     assert "max_speed_mps" not in _argv_params(by_name["red-2-vision"])
 
 
-def test_single_process_runs_the_roles_in_one_multirole_process_next_to_the_simulator():
-    specs = compose.processes(compose.load(MATCH, ["run.single_process=true"]))
-    assert [s.name for s in specs] == ["sim", "roles"]
-    units = json.loads(specs[1].argv[specs[1].argv.index("--units-json") + 1])
+def test_single_process_runs_the_roles_inside_the_simulator_that_hosts_them():
+    specs = compose.processes(compose.load(SHIPPED_MATCH, ["run.single_process=true"]))
+    assert [s.name for s in specs] == ["sim"]
+    units = json.loads(specs[0].argv[specs[0].argv.index("--units-json") + 1])
     assert len(units) == 24 and units[0]["module"] == "processes.vision"
+
+
+def test_single_process_without_a_host_runs_the_roles_in_one_multirole_process_next_to_the_simulator():
+    specs = compose.processes(compose.load(MATCH, ["run.single_process=true"]))  # no process hosts them
+    assert [s.name for s in specs] == ["sim", "roles"]
+    assert "--units-json" not in specs[0].argv
+    units = json.loads(specs[1].argv[specs[1].argv.index("--units-json") + 1])
+    assert len(units) == 24 and specs[1].argv[1:3] == ["-m", "cross.multirole"]
 
 
 @pytest.mark.parametrize(

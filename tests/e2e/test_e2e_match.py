@@ -56,13 +56,17 @@ def test_qcbr_scores_against_an_absent_goalkeeper_with_every_role_in_its_own_pro
 @pytest.mark.slow
 @pytest.mark.timeout(300)
 def test_a_seeded_trial_plays_the_same_in_multi_process_and_single_process_modes(tmp_path) -> None:
+    # single: the roles inside the simulator's process; beside: in one process next to it
     played = {}
-    for mode, single in (("multi", False), ("single", True)):
+    for mode, single, extra in (("multi", False, ()), ("single", True, ()),
+                                ("beside", True, ("process.sim.hosts_roles=false",))):
         record_dir = tmp_path / f"truth-{mode}"
-        launch = run_launch(DATA / "no_goalie.toml", tmp_path / mode, *TWIN_TRIAL, *STRICT_LOCKSTEP,
+        launch = run_launch(DATA / "no_goalie.toml", tmp_path / mode, *TWIN_TRIAL, *STRICT_LOCKSTEP, *extra,
                             f'sim.record_dir="{record_dir}"', single_process=single, timeout_s=140.0)
         result = _only_result(launch)
         assert result["deadline_misses"] == 0, result
         (recording,) = record_dir.glob("truth-*.jsonl")
         played[mode] = (result["outcome"], result["t_outcome_s"], truth_digest(recording))
-    assert played["multi"] == played["single"]
+        logs = {log.stem for log in (tmp_path / mode).glob("runs/*/*.log")} - {"manager"}
+        assert len(logs) == {"multi": 19, "single": 1, "beside": 2}[mode], logs  # 18 roles and the simulator
+    assert played["multi"] == played["single"] == played["beside"]

@@ -47,6 +47,15 @@ def test_a_secure_compose_refuses_a_process_without_a_user_and_a_two_team_single
         compose.load(ECHOES, [f'zenoh.credentials="{creds}"', "run.single_process=true"])
 
 
+def test_a_secure_single_process_keeps_the_roles_out_of_a_simulator_that_would_host_them(tmp_path, creds):
+    path = tmp_path / "c.toml"
+    path.write_text('[[process]]\nname = "sim"\nmodule = "sim_bridge.bridge"\nuser = "sim"\nhosts_roles = true\n'
+                    '[[robots]]\nteam = "blue"\nrobots = [1]\nroles = ["vision"]\n')
+    specs = compose.processes(compose.load(path, [f'zenoh.credentials="{creds}"', "run.single_process=true"]))
+    assert [spec.name for spec in specs] == ["sim", "roles"] and "--units-json" not in specs[0].argv
+    assert specs[1].env["CROSS_ZENOH_CREDENTIALS"] == str(creds / "blue.cred")  # not the simulator's
+
+
 def test_a_client_manager_joins_the_team_hub_as_its_team_and_so_do_its_children(tmp_path, creds):
     path = tmp_path / "robot.toml"
     path.write_text('[zenoh]\nmode = "client"\nconnect = ["tcp/10.0.0.1:7447"]\n'

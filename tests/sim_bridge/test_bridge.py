@@ -181,6 +181,9 @@ def test_sigterm_aborts_the_trial_and_exits_cleanly(hub, bridge_process):
     ([], "--scenario: required"),
     (["--params-json", '{"scenario": "midfield", "seed": "one"}'], "--params-json: Expected `int`, got `str` - at `$.seed`"),
     (["--params-json", "[1]"], "--params-json: expected a JSON object"),
+    (["--scenario", "midfield", "--units-json", '[{"role": "vision"}]'], "--units-json: Object missing required field `module`"),
+    (["--scenario", "midfield", "--units-json", '[{"role": "x", "module": "nowhere", "team": "blue", "robot": 1}]'],
+     "role x: cannot import 'nowhere'"),
 ])
 def test_bad_flags_get_one_line_and_exit_2(flags, expected):
     process = subprocess.run([sys.executable, "-m", "sim_bridge.bridge", *flags], capture_output=True, text=True,

@@ -9,7 +9,7 @@
 
 from __future__ import annotations
 
-from collections import OrderedDict, deque
+from collections import deque
 from collections.abc import Iterable
 
 from cross.messages import Message
@@ -53,7 +53,8 @@ class Synchronised:
 
     def __init__(self, publishers: Iterable[str], lag: int) -> None:
         self.lag = lag
-        self._history: dict[str, OrderedDict[int, Message]] = {key: OrderedDict() for key in publishers}
+        # per publisher, tick -> message in the order pushed (a dict keeps it), oldest first
+        self._history: dict[str, dict[int, Message]] = {key: {} for key in publishers}
         self._newest: dict[str, Message] = {}
 
     @property
@@ -64,12 +65,14 @@ class Synchronised:
         history = self._history.get(key)
         if history is None:  # a publisher this input does not wait for
             return
-        if history and msg.tick < next(reversed(history)):
+        tick = msg.tick
+        # Lower than the last pushed: a new epoch. The same tick again is the last pushed one, so
+        # replacing its message keeps the order.
+        if history and tick < self._newest[key].tick:
             history.clear()
-        history[msg.tick] = msg
-        history.move_to_end(msg.tick)
-        while len(history) > HISTORY_TICKS:
-            history.popitem(last=False)
+        history[tick] = msg
+        if len(history) > HISTORY_TICKS:
+            del history[next(iter(history))]
         self._newest[key] = msg
 
     def ready(self, tick: int) -> bool:
@@ -83,7 +86,13 @@ class Synchronised:
         if wanted < 0:
             return True
         span = range(wanted, tick + 2)  # lag + 2 lookups, however long the history
-        return all(any(t in history for t in span) for history in self._history.values())
+        for history in self._history.values():
+            for t in span:
+                if t in history:
+                    break
+            else:
+                return False
+        return True
 
     def value(self, tick: int) -> dict[str, Message]:
         """The message of tick ``tick - lag`` of each publisher that has it; for ``tick < 0`` (no

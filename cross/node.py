@@ -168,6 +168,9 @@ class _Node:
                 self.channels[name] = Fifo(spec.capacity)
             else:
                 self.channels[name] = LatestValue()
+        self._synchronised = [(name, c) for name, c in self.channels.items() if isinstance(c, Synchronised)]
+        self._types = {name: spec.type for name, spec in role.inputs.items()}
+        self._trigger_input = role.trigger.input if isinstance(role.trigger, OnTick) else None
         # Lockstep must lose nothing (a dropped output stalls the chain until a deadline and makes
         # the run depend on timing), so publishers block under congestion; realtime prefers the
         # newest value and lets zenoh drop.
@@ -196,6 +199,7 @@ class _Node:
             for name, spec in role.inputs.items()
         ]
         self.local: dict[str, list[tuple[Receiver, str]]] = {}  # output -> (receiver, input) in this process
+        self._encodings = {name: encoding_text(spec.type) for name, spec in role.outputs.items()}
         # Declared last: a live token means the role is listening.
         self.token = session.liveliness().declare_token(keys.liveliness_key(ctx.team, ctx.robot, role.name))
 
@@ -234,17 +238,16 @@ class _Node:
     def receive(self, name: str, sample: zenoh.Sample | tuple[str, bytes, str], now: float) -> None:
         """Decode one sample of input ``name`` into its channel (and the trigger, if it is one);
         a sample from a node of this process comes as ``(key, payload, encoding)``."""
-        spec = self.role.inputs[name]
         if isinstance(sample, tuple):
             key, payload, encoding = sample
         else:
             key, payload, encoding = str(sample.key_expr), sample.payload.to_bytes(), str(sample.encoding)
-        msg = self.decoder.decode(key, payload, spec.type, encoding)
+        msg = self.decoder.decode(key, payload, self._types[name], encoding)
         if msg is None:
             return
         self.inputs += 1
         self.channels[name].push(key, msg)
-        if isinstance(self.role.trigger, OnTick) and self.role.trigger.input == name:
+        if name == self._trigger_input:
             self.pending.append((msg.tick, msg, now))
 
     def poll(self, now: float) -> float:
@@ -275,10 +278,7 @@ class _Node:
     def _waiting_sync(self, tick: int) -> list[str]:
         if tick < 0:
             return []
-        return [
-            name for name, channel in self.channels.items()
-            if isinstance(channel, Synchronised) and not channel.ready(tick)
-        ]
+        return [name for name, channel in self._synchronised if not channel.ready(tick)]
 
     def _tick_of_latest(self) -> int:
         ticks = [c.value.tick for c in self.channels.values() if isinstance(c, LatestValue) and c.value]
@@ -311,8 +311,7 @@ class _Node:
             payload = encode(msg)
             self.publishers[name].put(payload)
             if local := self.local.get(name):
-                out = self.role.outputs[name]
-                handed = (out.key, payload, encoding_text(out.type))
+                handed = (self.role.outputs[name].key, payload, self._encodings[name])
                 for node, input_name in local:
                     self.inbox.put((node, input_name, handed))
             self.outputs += 1

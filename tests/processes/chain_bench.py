@@ -1,0 +1,96 @@
+"""The ceiling on a whole match's speed: the bench trial of ``python -m processes bench`` (midfield,
+seed 1, trial 0, blue qcbr against the red goalkeeper and defender) played with every robot's six
+pure steps chained in one thread (:mod:`role_chain`: the node shell's lockstep wiring without the
+shell, zenoh or any process), timing each role's steps and the simulator's tick.
+
+    .venv/bin/python tests/processes/chain_bench.py [--repeat N]
+
+prints one JSON line: milliseconds per 50 ms tick in all (``ms_per_tick``) and per part
+(``parts_ms_per_tick``: the six roles over the four robots, and ``simulator``: physics, sensors and
+referee), and ``realtime_factor`` (50 ms over ``ms_per_tick``): no launch of these roles, in any
+layout, can go faster on this machine. The best of ``--repeat`` plays (default 3) is reported, with
+every play's total beside it, because the machine is shared.
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from role_chain import Stack  # noqa: E402
+
+from sim_bridge.constants import CONTROL_DT_S  # noqa: E402
+from sim_bridge.scenario import load_scenario  # noqa: E402
+from sim_bridge.trial import Trial  # noqa: E402
+
+STRATEGIES = {"blue/1": "qcbr", "blue/2": "qcbr", "red/1": "goalie", "red/2": "defender"}
+ROLES = ("vision", "localization", "decision", "planning", "control", "communication")
+MAX_TICKS = 2000
+
+
+def _timed(totals: collections.Counter, part: str, step):
+    def run(*args, **kwargs):
+        start = time.perf_counter()
+        out = step(*args, **kwargs)
+        totals[part] += time.perf_counter() - start
+        return out
+
+    return run
+
+
+def play_once() -> tuple[int, float, dict[str, float], str]:
+    """One play: (ticks, wall seconds, seconds per part, outcome)."""
+    totals: collections.Counter = collections.Counter()
+    with Trial(load_scenario("midfield"), seed=1, trial=0) as trial:
+        trial.step = _timed(totals, "simulator", trial.step)
+        obs = trial.reset()
+        stacks = {key: Stack(key.split("/")[0], int(key.split("/")[1]), STRATEGIES[key]) for key in obs.cameras}
+        for stack in stacks.values():
+            for role in ROLES:
+                part = getattr(stack, role)
+                part.step = _timed(totals, role, part.step)
+        states: dict = {}
+        ticks = 0
+        start = time.perf_counter()
+        while trial.outcome is None and ticks < MAX_TICKS:
+            commands, heads, new_states = {}, {}, {}
+            for key, stack in stacks.items():
+                commands[key], heads[key], state = stack.step(obs, key, list(states.values()))
+                if state is not None:
+                    new_states[key] = state
+            states = new_states
+            obs = trial.step(commands, heads)
+            ticks += 1
+        wall = time.perf_counter() - start
+        return ticks, wall, dict(totals), trial.outcome.kind if trial.outcome else "none"
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--repeat", type=int, default=3, help="plays; the fastest is reported (default 3)")
+    args = parser.parse_args()
+    if args.repeat < 1:
+        print("error: --repeat: expected at least 1", file=sys.stderr)
+        return 2
+    plays = [play_once() for _ in range(args.repeat)]
+    ticks, wall, parts, outcome = min(plays, key=lambda play: play[1] / play[0])
+    ms_per_tick = 1000 * wall / ticks
+    print(json.dumps({
+        "ticks": ticks, "outcome": outcome, "ms_per_tick": round(ms_per_tick, 3),
+        "realtime_factor": round(1000 * CONTROL_DT_S / ms_per_tick, 2),
+        "parts_ms_per_tick": {part: round(1000 * s / ticks, 3) for part, s in sorted(parts.items(), key=lambda kv: -kv[1])},
+        "plays_ms_per_tick": [round(1000 * w / t, 3) for t, w, _, _ in plays],
+        "load_average": [round(x, 2) for x in os.getloadavg()], "cpus": os.cpu_count(),
+    }))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

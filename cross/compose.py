@@ -29,7 +29,7 @@ from typing import Annotated, Any, Literal
 import msgspec
 
 from cross import keys, security
-from cross.config import HUB, LOOPBACK_ANY_PORT, SessionConfig
+from cross.config import COMPACT_RUNTIME, HUB, LOOPBACK_ANY_PORT, SessionConfig
 
 PositiveSeconds = Annotated[float, msgspec.Meta(gt=0)]
 Chunk = Annotated[str, msgspec.Meta(pattern=r"^[a-z0-9_-]+$")]
@@ -50,6 +50,9 @@ class Zenoh(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     lease_s: Annotated[float, msgspec.Meta(gt=0.1, le=60)] = 1.5
     node_listen: list[str] = msgspec.field(default_factory=lambda: [LOOPBACK_ANY_PORT])
     node_mode: Literal["peer", "client"] = "peer"  # client: children link only to this hub
+    # compact: each child runs zenoh on one thread (cross.config.COMPACT_RUNTIME); zenoh: its
+    # own defaults. A ZENOH_RUNTIME in the manager's environment is passed on instead.
+    node_runtime: Literal["compact", "zenoh"] = "compact"
     credentials: str = ""  # a credentials folder (cross credentials make): a secure launch
     user: str = ""  # whom the manager authenticates as to another hub (default: its only team)
 
@@ -335,6 +338,12 @@ def node_session(compose: Compose) -> SessionConfig:
         mode="peer", listen=list(z.node_listen), connect=hub, multicast_scouting=z.multicast_scouting,
         lease_s=z.lease_s,
     )
+
+
+def node_runtime_env(compose: Compose) -> dict[str, str]:
+    """The zenoh runtime setting (``ZENOH_RUNTIME``) of the children, as ``zenoh.node_runtime``
+    chooses; the manager's own environment is laid over it."""
+    return {"ZENOH_RUNTIME": COMPACT_RUNTIME} if compose.zenoh.node_runtime == "compact" else {}
 
 
 def _credential_env(compose: Compose, user: str) -> dict[str, str]:

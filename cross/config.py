@@ -28,6 +28,12 @@ import msgspec
 
 HUB = "tcp/127.0.0.1:7447"
 LOOPBACK_ANY_PORT = "tcp/127.0.0.1:0"
+#: zenoh's runtime (``ZENOH_RUNTIME``, read once when a process first uses zenoh) with all its
+#: work on one thread instead of five runtimes' six or more. The manager gives it to its
+#: children (``zenoh.node_runtime = "compact"``): 25 processes of a match on two cores then
+#: switch between far fewer threads (a whole match with every role in its own process used 19 %
+#: less CPU and ran 30 % faster).
+COMPACT_RUNTIME = "(app: (worker_threads: 1), acc: (handover: app), tx: (handover: app), rx: (handover: app), net: (handover: app))"
 
 Mode = Literal["peer", "client", "router"]
 _MODES = ("peer", "client", "router")

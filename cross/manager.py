@@ -27,7 +27,7 @@ import zenoh
 
 from cross import keys
 from cross.codec import Decoder, encode, encoding_of
-from cross.compose import Compose, hub_session, node_session, processes
+from cross.compose import Compose, hub_session, node_runtime_env, node_session, processes
 from cross.config import to_env
 from cross.messages import Heartbeat, Status
 from cross.session import open_session
@@ -136,7 +136,7 @@ def launch(compose: Compose, json_lines: bool = False) -> int:
         _log_to(folder)
         (folder / "compose.json").write_bytes(msgspec.json.format(msgspec.json.encode(compose)))
         env = {
-            **os.environ, **to_env(node_session(compose)),
+            **node_runtime_env(compose), **os.environ, **to_env(node_session(compose)),
             "CROSS_RUN_FOLDER": str(folder.resolve()), "CROSS_MANAGER": name,
             "CROSS_MANAGER_PID": str(os.getpid()), "PYTHONUNBUFFERED": "1",
         }

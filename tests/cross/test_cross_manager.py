@@ -136,3 +136,27 @@ def test_a_hub_port_in_use_is_one_line_and_exit_code_2(hub, tmp_path):
     assert done.returncode == 2
     assert done.stderr.startswith("error: zenoh session") and done.stderr.count("\n") == 1
     assert not (tmp_path / "runs").exists()
+
+
+def _zenoh_threads(pid: int) -> set[str]:
+    """The names of a process's zenoh runtime threads (app-0, rx-1, net-0 ...)."""
+    names = set()
+    for task in os.listdir(f"/proc/{pid}/task"):
+        with open(f"/proc/{pid}/task/{task}/comm") as f:
+            names.add(f.read().strip())
+    return {name for name in names if name.split("-")[0] in ("app", "acc", "tx", "rx", "net")}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("extra, runtimes", [
+    ((), {"app"}),  # the compact runtime: every zenoh task on the app runtime's one worker
+    (("--set", "zenoh.node_runtime=zenoh"), {"app", "acc", "net", "rx", "tx"}),  # zenoh's defaults
+])
+def test_children_run_zenoh_on_the_runtime_the_compose_file_chooses(launch, extra, runtimes):
+    run = launch("echoes.toml", *extra)
+    status = run.until(all_running(["blue-1-echo", "blue-2-echo", "red-1-ticker"]), 30)
+    assert status, "the roles never all ran"
+    threads = _zenoh_threads(status["blue-1-echo"].pid)
+    assert {name.split("-")[0] for name in threads} == runtimes, threads
+    code, _, err = run.stop()
+    assert code == 0, err

@@ -61,7 +61,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--compose", type=Path, default=DEFAULT_COMPOSE,
                    help=f"the match's compose file (default {DEFAULT_COMPOSE})")
     p.add_argument("--single-process", action="store_true",
-                   help="all roles of a launch in one process (recorded in every trial and the report)")
+                   help="the simulator and all roles of a launch in one process (recorded in every trial and the report)")
     p.add_argument("--no-plots", action="store_true", help="skip the plots and replay pictures")
 
 

@@ -336,7 +336,7 @@ class NodeLoop:
     Every role gets its channels, publishers, heartbeat and liveliness token. A node is polled
     when it received something or when the time it asked for has come, in the order of ``roles``:
     with many roles in one process, most have nothing to do at any moment. With several roles, or
-    ``hosted`` (another part of this process attaches to the loop), everything in the process hands
+    ``hosted`` (another part of this process attaches to the loop), the parts of the process hand
     each other their messages directly (still publishing them on zenoh for everyone else), which
     spares each message a trip through zenoh's threads and back; zenoh then brings the nodes only
     the messages of other sessions.

@@ -62,6 +62,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help=f"the match's compose file (default {DEFAULT_COMPOSE})")
     p.add_argument("--single-process", action="store_true",
                    help="the simulator and all roles of a launch in one process (recorded in every trial and the report)")
+    p.add_argument("--jobs", type=_positive, default=1,
+                   help="launches run at once (default 1); 2 keeps both cores busy with --single-process "
+                        "(with every role its own process, one launch already fills them)")
     p.add_argument("--no-plots", action="store_true", help="skip the plots and replay pictures")
 
 
@@ -101,7 +104,8 @@ def plan_of(args: argparse.Namespace):
     return Plan(compose=args.compose.resolve(), out=args.out.resolve(), scenarios=list(dict.fromkeys(args.scenarios)),
                 strategies=list(dict.fromkeys(args.strategies)), trials=args.trials, seed=args.seed,
                 vision_noises=list(dict.fromkeys(args.vision_noise)),
-                casebase_sizes=list(dict.fromkeys(args.casebase_size)), single_process=args.single_process)
+                casebase_sizes=list(dict.fromkeys(args.casebase_size)), single_process=args.single_process,
+                jobs=args.jobs)
 
 
 def _commit() -> str:

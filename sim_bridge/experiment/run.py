@@ -17,6 +17,7 @@ cleanly and keep what was written. The launch is told the runner is its parent
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import queue
@@ -25,12 +26,14 @@ import subprocess
 import sys
 import threading
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from itertools import product
 from pathlib import Path
 from typing import Callable, Iterator
 
 import msgspec
+import zenoh
 
 from cross.config import SessionConfig, free_port
 from cross.session import open_session
@@ -57,6 +60,7 @@ class Plan(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     vision_noises: list[float] = msgspec.field(default_factory=lambda: [1.0])
     casebase_sizes: list[int] = msgspec.field(default_factory=lambda: [0])
     single_process: bool = False
+    jobs: int = 1  # launches at once, each heard by its own session of the runner
     startup_s: float = 180.0  # a launch's allowance for start-up, beyond its trials' time
     trial_s: float = 300.0  # and per trial, before it is stopped and its trials run again
     attempts: int = 2  # passes over the grid, so trials of a failed launch get another go
@@ -159,23 +163,46 @@ class Runner:
         self.errors = errors
         self.log = TrialLog(plan.out)
         self.grid = cells(plan)
+        self._lock = threading.Lock()  # the log and the callbacks, for launches running at once
 
     def planned(self) -> int:
         return len(self.grid) * self.plan.trials
 
     def run(self) -> None:
-        """Every missing trial of the grid (a few passes), until done or asked to stop."""
-        port = free_port()
-        endpoint = f"tcp/127.0.0.1:{port}"
-        config = SessionConfig(mode="peer", listen=[endpoint], connect=[])
-        with open_session(config) as session:
+        """Every missing trial of the grid (a few passes), until done or asked to stop; with
+        ``jobs`` above 1, that many launches at a time, in grid order."""
+        with contextlib.ExitStack() as stack:
+            # One session per job: a launch's hub links to its job's session only, so the
+            # retrievals each session hears are its launch's.
+            listeners: "queue.SimpleQueue[tuple[zenoh.Session, str]]" = queue.SimpleQueue()
+            for _ in range(self.plan.jobs):
+                endpoint = f"tcp/127.0.0.1:{free_port()}"
+                session = stack.enter_context(open_session(SessionConfig(mode="peer", listen=[endpoint], connect=[])))
+                listeners.put((session, endpoint))
             for _ in range(self.plan.attempts):
-                for cell in self.grid:
-                    for trials, record in self._launches(cell):
-                        if self.shutdown:
-                            return
-                        self.on_cell(cell)
-                        self._launch(session, endpoint, cell, trials, record)
+                launches = [(cell, trials, record) for cell in self.grid for trials, record in self._launches(cell)]
+                if self.plan.jobs == 1:
+                    for launch in launches:
+                        self._job(listeners, *launch)
+                else:
+                    with ThreadPoolExecutor(self.plan.jobs, thread_name_prefix="launch") as pool:
+                        for future in [pool.submit(self._job, listeners, *launch) for launch in launches]:
+                            future.result()
+                if self.shutdown:
+                    return
+
+    def _job(self, listeners: "queue.SimpleQueue[tuple[zenoh.Session, str]]", cell: Cell, trials: range,
+             record: Path | None) -> None:
+        """One launch on a free session of the runner, unless a stop was asked for."""
+        if self.shutdown:
+            return
+        session, endpoint = listeners.get()
+        try:
+            with self._lock:
+                self.on_cell(cell)
+            self._launch(session, endpoint, cell, trials, record)
+        finally:
+            listeners.put((session, endpoint))
 
     def _launches(self, cell: Cell) -> Iterator[tuple[range, Path | None]]:
         """The cell's launches; a scenario's first cell records its first trial alone, for the
@@ -250,8 +277,9 @@ class Runner:
             outcome=doc["outcome"], t_outcome_s=doc["t_outcome_s"], vision_noise=cell.vision_noise,
             casebase_size=cell.casebase_size, single_process=self.plan.single_process,
             deadline_misses=doc.get("deadline_misses", 0), retrievals=ledger.take(doc["trial"]))
-        if self.log.append(record):
-            self.on_trial(record)
+        with self._lock:
+            if self.log.append(record):
+                self.on_trial(record)
 
     @staticmethod
     def _stop(proc: subprocess.Popen) -> None:

@@ -31,7 +31,7 @@ def test_a_bad_value_is_one_line_and_exit_2(tmp_path, args, says):
     assert not (tmp_path / "out").exists()  # nothing ran, nothing written
 
 
-@pytest.mark.parametrize("args", [["--trials", "0"], ["--vision-noise", "a,b"], ["--frobnicate"]])
+@pytest.mark.parametrize("args", [["--trials", "0"], ["--vision-noise", "a,b"], ["--jobs", "0"], ["--frobnicate"]])
 def test_a_malformed_option_exits_2_naming_it(tmp_path, args):
     done = run("--compose", str(MATCH), "--out", str(tmp_path), *args)
     assert done.returncode == 2
@@ -59,9 +59,10 @@ def test_register_adds_the_same_command_to_cross():
     top = argparse.ArgumentParser(prog="cross")
     cli.register(top.add_subparsers(dest="command"))
     args = top.parse_args(["experiment", "--trials", "3", "--strategies", "qcbr,metric",
-                           "--vision-noise", "0.5,1,2", "--single-process"])
+                           "--vision-noise", "0.5,1,2", "--single-process", "--jobs", "2"])
     assert args.run is cli.run
     assert (args.trials, args.strategies, args.vision_noise, args.single_process) == (3, ["qcbr", "metric"], [0.5, 1.0, 2.0], True)
+    assert cli.plan_of(args).jobs == 2
 
 
 def test_registering_imports_neither_the_simulator_nor_the_runtime():

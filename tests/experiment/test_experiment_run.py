@@ -112,3 +112,24 @@ def test_ctrl_c_stops_the_launch_keeps_the_trials_and_reports_them(tmp_path):
     assert sum(row["trials"] for row in report["rows"]) == len(kept)
     assert "Results per scenario and strategy" in stdout
     assert not processes_naming(str(out))  # the launch was stopped, not left running
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(600)
+def test_launches_run_at_once_each_heard_apart_give_the_trials_of_one_at_a_time(tmp_path):
+    played = {}
+    for jobs in ("1", "2"):
+        out = tmp_path / f"jobs-{jobs}"
+        runner = subprocess.Popen(
+            [sys.executable, "-m", "sim_bridge.experiment", "--compose", str(MATCH), "--out", str(out),
+             "--scenarios", "midfield", "--strategies", "qcbr,metric", "--trials", "1", "--single-process",
+             "--no-plots", "--jobs", jobs], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        _, stderr = runner.communicate(timeout=500)
+        assert runner.returncode == 0, stderr
+        # Lockstep: outcome, time and every retrieved case are the same however launches overlap;
+        # a launch hearing the other's retrievals would not give the same cases.
+        played[jobs] = sorted((r.strategy, r.trial, r.outcome, r.t_outcome_s, [x.case for x in r.retrievals])
+                              for r in TrialLog(out))
+        assert [p[0] for p in played[jobs]] == ["metric", "qcbr"] and all(p[4] for p in played[jobs])
+    assert played["1"] == played["2"]
+    assert json.loads((tmp_path / "jobs-2" / "report.json").read_text())["run"]["plan"]["jobs"] == 2

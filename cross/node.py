@@ -78,6 +78,7 @@ from cross.shutdown import Shutdown
 
 HEARTBEAT_PERIOD_S = 0.25
 _IDLE_WAKE_S = 0.05  # how often an idle loop looks at the stop request
+WAKE = object()  # put in an inbox to end its wait (a stop was requested), carries nothing
 _STEP_TIMES_KEPT = 256
 _log = logging.getLogger("cross.node")
 
@@ -385,6 +386,10 @@ class NodeLoop:
         for receiver, name in targets:
             self.inbox.put((receiver, name, handed))
 
+    def wake(self) -> None:
+        """End the loop's wait now (reentrant: a signal handler may call it)."""
+        self.inbox.put(WAKE)
+
     def turn(self, until: float) -> None:
         """Publish the heartbeats that are due, take the steps that are due or ready, then wait
         for the inbox until ``until`` at most (or until a node or a heartbeat is due) and take in
@@ -406,10 +411,11 @@ class NodeLoop:
             return
         now = time.monotonic()
         while item is not None:
-            receiver, name, sample = item
-            receiver.receive(name, sample, now)
-            if isinstance(receiver, _Node):
-                received.add(receiver)
+            if item is not WAKE:
+                receiver, name, sample = item
+                receiver.receive(name, sample, now)
+                if isinstance(receiver, _Node):
+                    received.add(receiver)
             try:
                 item = self.inbox.get_nowait()
             except queue.Empty:
@@ -424,6 +430,7 @@ def run_roles(
 ) -> None:
     """Run ``roles`` on ``session`` (a :class:`NodeLoop`) until ``shutdown`` is requested."""
     loop = NodeLoop(session, roles, heartbeat_period_s)
+    shutdown.on_request(loop.wake)
     while not shutdown:
         loop.turn(time.monotonic() + _IDLE_WAKE_S)
 

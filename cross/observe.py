@@ -67,10 +67,13 @@ def echo(cfg: SessionConfig, key_expr: str, as_json: bool, count: int | None, ou
     printed = 0
     with open_session(cfg) as session:
         sub = session.declare_subscriber(key_expr, inbox.put)
+        shutdown.on_request(lambda: inbox.put(None))  # see Shutdown.on_request
         while not shutdown and (count is None or printed < count):
             try:
                 sample = inbox.get(timeout=0.1)
             except queue.Empty:
+                continue
+            if sample is None:
                 continue
             key, encoding = str(sample.key_expr), str(sample.encoding)
             cls = _BY_SCHEMA.get(encoding.partition(";")[2])

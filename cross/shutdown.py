@@ -12,6 +12,7 @@ from __future__ import annotations
 import os
 import signal
 import threading
+from collections.abc import Callable
 
 PARENT_CHECK_S = 0.5
 
@@ -22,6 +23,7 @@ class Shutdown:
     def __init__(self) -> None:
         self.requested = threading.Event()
         self.signal: int | None = None
+        self._wakes: list[Callable[[], None]] = []
 
     def install(self) -> "Shutdown":
         """Route SIGINT and SIGTERM to this request (main thread only), and watch the manager
@@ -37,11 +39,26 @@ class Shutdown:
         # Once the manager dies, this process is re-parented and getppid() changes.
         while not self.requested.wait(PARENT_CHECK_S):
             if os.getppid() != manager_pid:
-                self.requested.set()
+                self.request()
+
+    def on_request(self, wake: Callable[[], None]) -> None:
+        """Also call ``wake`` when a stop is requested (at once if it already was).
+
+        For a loop that waits in ``queue.SimpleQueue.get(timeout=...)``: on CPython 3.11, a signal
+        that interrupts that wait near its end can leave it waiting with no timeout at all (the
+        remaining time it recomputes is negative, which means forever), so the loop would never
+        look at the request again; a ``put`` from ``wake`` ends the wait. ``wake`` may run inside
+        the signal handler, so it must be reentrant, as ``SimpleQueue.put`` is.
+        """
+        self._wakes.append(wake)
+        if self:
+            wake()
 
     def request(self) -> None:
         """Ask every loop watching this request to stop."""
         self.requested.set()
+        for wake in self._wakes:
+            wake()
 
     def wait(self, timeout_s: float) -> bool:
         """Sleep up to ``timeout_s`` or until a stop is requested; True if it was."""
@@ -52,4 +69,4 @@ class Shutdown:
 
     def _on_signal(self, signum: int, _frame: object) -> None:
         self.signal = signum
-        self.requested.set()
+        self.request()

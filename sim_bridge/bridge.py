@@ -56,7 +56,7 @@ from cross.codec import Decoder, encode, encoding_of, encoding_text
 from cross.config import ConfigError, add_session_flags, session_config
 from cross.messages import Camera, Clock, Command, Head, Heartbeat, Imu, Message, Odometry, Referee, Truth
 from cross.multirole import Unit, build
-from cross.node import HEARTBEAT_PERIOD_S, NodeLoop
+from cross.node import HEARTBEAT_PERIOD_S, WAKE, NodeLoop
 from cross.session import open_session
 from cross.shutdown import Shutdown
 from sim_bridge.constants import CONTROL_DT_S
@@ -261,11 +261,16 @@ class Bridge:
         except queue.Empty:
             return
         while sample is not None:
-            self._take(sample)
+            if sample is not WAKE:
+                self._take(sample)
             try:
                 sample = self._inbox.get_nowait()
             except queue.Empty:
                 sample = None
+
+    def wake(self) -> None:
+        """End the wait for commands now (reentrant: a signal handler may call it)."""
+        self._inbox.put(WAKE)
 
     def _hand_off(self, key: str):
         def on_sample(sample: zenoh.Sample) -> None:
@@ -560,6 +565,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         with open_session(cfg) as session:
             loop = NodeLoop(session, roles, hosted=True) if roles else None
             bridge = Bridge(session, robots, options.mode, loop)
+            shutdown.on_request(bridge.wake)
             TrialRunner(options, bridge, shutdown, results).run(progress_path())
     except (ScenarioError, UsageError, ConfigError, keys.KeyChunkError) as error:
         print(f"error: {error}", file=sys.stderr)

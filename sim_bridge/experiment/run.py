@@ -229,6 +229,7 @@ class Runner:
             stderr.flush()
             proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=stderr, env=env, text=True)
             lines: "queue.SimpleQueue[str | None]" = queue.SimpleQueue()
+            self.shutdown.on_request(lambda: lines.put(""))  # an empty line: look at the stop request
             reader = threading.Thread(target=_lines, args=(proc.stdout, lines), daemon=True)
             reader.start()
             pending: list[tuple[float, dict]] = []

@@ -24,7 +24,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from role_chain import Stack  # noqa: E402
+from role_chain import play  # noqa: E402
 
 from sim_bridge.constants import CONTROL_DT_S  # noqa: E402
 from sim_bridge.scenario import load_scenario  # noqa: E402
@@ -46,30 +46,22 @@ def _timed(totals: collections.Counter, part: str, step):
 
 
 def play_once() -> tuple[int, float, dict[str, float], str]:
-    """One play: (ticks, wall seconds, seconds per part, outcome)."""
+    """One play: (ticks, wall seconds from the first step, seconds per part, outcome)."""
     totals: collections.Counter = collections.Counter()
-    with Trial(load_scenario("midfield"), seed=1, trial=0) as trial:
-        trial.step = _timed(totals, "simulator", trial.step)
-        obs = trial.reset()
-        stacks = {key: Stack(key.split("/")[0], int(key.split("/")[1]), STRATEGIES[key]) for key in obs.cameras}
+    started: list[float] = []
+
+    def instrument(stacks) -> None:
         for stack in stacks.values():
             for role in ROLES:
                 part = getattr(stack, role)
                 part.step = _timed(totals, role, part.step)
-        states: dict = {}
-        ticks = 0
-        start = time.perf_counter()
-        while trial.outcome is None and ticks < MAX_TICKS:
-            commands, heads, new_states = {}, {}, {}
-            for key, stack in stacks.items():
-                commands[key], heads[key], state = stack.step(obs, key, list(states.values()))
-                if state is not None:
-                    new_states[key] = state
-            states = new_states
-            obs = trial.step(commands, heads)
-            ticks += 1
-        wall = time.perf_counter() - start
-        return ticks, wall, dict(totals), trial.outcome.kind if trial.outcome else "none"
+        started.append(time.perf_counter())
+
+    with Trial(load_scenario("midfield"), seed=1, trial=0) as trial:
+        trial.step = _timed(totals, "simulator", trial.step)
+        observations, _ = play(trial, STRATEGIES, MAX_TICKS, ready=instrument)
+        wall = time.perf_counter() - started[0]
+        return len(observations) - 1, wall, dict(totals), trial.outcome.kind if trial.outcome else "none"
 
 
 def main() -> int:

@@ -3,6 +3,7 @@ node shell wires them in lockstep (same-tick inputs, teammates' states one tick 
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from cross.messages import Command, Head, TeamState
@@ -42,11 +43,14 @@ class Stack:
         return command, head, state
 
 
-def play(trial, strategies: dict[str, str], max_ticks: int):
+def play(trial, strategies: dict[str, str], max_ticks: int,
+         ready: Callable[[dict[str, Stack]], None] = lambda stacks: None):
     """Play ``trial`` with a stack per present robot (``{"blue/1": "reactive", ...}``) until it
-    ends or ``max_ticks``; returns the observations and the stacks."""
+    ends or ``max_ticks``; returns the observations and the stacks. ``ready(stacks)`` is called
+    once the stacks are built, before the first step (to instrument them, or start a clock)."""
     obs = trial.reset()
     stacks = {key: Stack(key.split("/")[0], int(key.split("/")[1]), strategies[key]) for key in obs.cameras}
+    ready(stacks)
     last_states: dict[str, TeamState] = {}
     observations = [obs]
     for _ in range(max_ticks):

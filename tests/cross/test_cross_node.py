@@ -205,7 +205,9 @@ def test_roles_of_one_process_hand_each_other_every_message_once_and_still_publi
             for tick in range(5):
                 pub.put(codec.encode(Pose(tick=tick, x_m=0.0, y_m=0.0, theta_rad=0.0)))
                 assert counts.get(timeout=5).x_m == tick + 1  # the echo's pong reached the counter once
-            assert [p.tick for p in _drain(pongs)] == list(range(5))  # and it went out on zenoh too
+            # and it went out on zenoh too (later than the hand-over: the counter may be ahead)
+            assert [pongs.get(timeout=5).tick for _ in range(5)] == list(range(5))
+            assert _drain(pongs) == []
             assert not wait_for(lambda: not counts.empty(), 0.3)
         finally:
             shutdown.request()

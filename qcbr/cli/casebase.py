@@ -4,10 +4,13 @@ from __future__ import annotations
 
 import argparse
 from collections import Counter
+from itertools import groupby, permutations, product
 
+import msgspec
 import numpy as np
 
 from qcbr.casebase_io import load_casebase, save_casebase
+from qcbr.cases import Action, Case, CaseBase, Pass, Problem, Solution
 from qcbr.cli.output import emit
 from qcbr.errors import QcbrError
 from qcbr.generate import generate_casebase
@@ -23,7 +26,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     v.add_argument("--json", action="store_true", help="print JSON")
     v.set_defaults(handler=validate)
 
-    s = cmds.add_parser("stats", help="how many cases of which shape, labels and actions")
+    s = cmds.add_parser("stats", help="how many cases of which shape, labels and actions, "
+                                      "and which cases share a problem")
     s.add_argument("file")
     s.add_argument("--json", action="store_true", help="print JSON")
     s.set_defaults(handler=stats)
@@ -51,13 +55,20 @@ def validate(args: argparse.Namespace) -> int:
     return 0
 
 
+#: How many conflicts the human form of ``stats`` lists.
+SHOWN_CONFLICTS = 10
+
+
 def stats(args: argparse.Namespace) -> int:
+    """Describe the case base: shapes, distance classes, actions and conflicts (see
+    :func:`conflicts`); the human form lists at most :data:`SHOWN_CONFLICTS` conflicts."""
     cb = load_casebase(args.file)
     shapes = Counter(f"{c.problem.shape[0]}x{c.problem.shape[1]}" for c in cb.cases)
     distances = Counter(name.split(",")[1] for c in cb.cases
                         for name in (*c.problem.teammates, c.problem.ball, *c.problem.opponents))
     actions = Counter(a.__struct_config__.tag for c in cb.cases
                       for acts in (c.solution.coordinator, *c.solution.teammates) for a in acts)
+    same, clashes = conflicts(cb)
     out = {
         "file": args.file,
         "cases": len(cb),
@@ -65,15 +76,96 @@ def stats(args: argparse.Namespace) -> int:
         "with_metric": sum(c.metric is not None for c in cb.cases),
         "distance_classes": dict(distances.most_common()),
         "actions": dict(actions.most_common()),
+        "same_problem_groups": same,
+        "conflicts": clashes,
+        "conflicting_cases": sum(len(g["cases"]) for g in clashes),
     }
     human = "\n".join([
         f"{args.file}: {len(cb)} cases, {out['with_metric']} with a metric part",
         "shapes (teammates x opponents): " + ", ".join(f"{k}: {n}" for k, n in out["shapes"].items()),
         "distance classes: " + ", ".join(f"{k}: {n}" for k, n in out["distance_classes"].items()),
         "actions: " + ", ".join(f"{k}: {n}" for k, n in out["actions"].items()),
+        f"conflicts: {len(clashes)} problems with different solutions ({out['conflicting_cases']} "
+        f"cases); {same} groups of cases share a problem",
+        *(_conflict_line(g) for g in clashes[:SHOWN_CONFLICTS]),
+        *([f"... {len(clashes) - SHOWN_CONFLICTS} more"] if len(clashes) > SHOWN_CONFLICTS else []),
     ])
     emit(out, args.json, human)
     return 0
+
+
+def conflicts(cb: CaseBase) -> tuple[int, list[dict]]:
+    """``(same_problem_groups, conflicts)`` of a case base.
+
+    Cases share a problem when they have the same ball label and the same teammate and opponent
+    labels, each compared as a multiset: retrieval pairs objects by the best assignment, so it
+    cannot tell their order apart. ``same_problem_groups`` counts the groups of two or more such
+    cases, whatever their solutions. A conflict is such a group whose cases have more than one
+    distinct solution, compared by :func:`solution_key` (the same plan up to the order of the
+    teammates is one solution). Each conflict is ``{"problem", "cases", "solutions"}``: the problem
+    with sorted teammates and opponents, the ids in case-base order, the number of distinct
+    solutions. Groups come in the order of their first case.
+    """
+    groups: dict[tuple, list[Case]] = {}
+    for case in cb.cases:
+        groups.setdefault(problem_key(case.problem), []).append(case)
+    shared = [(key, cases) for key, cases in groups.items() if len(cases) > 1]
+    clashes = []
+    for (ball, mates, opps), cases in shared:
+        n = len({solution_key(c) for c in cases})
+        if n > 1:
+            problem = {"teammates": list(mates), "ball": ball, "opponents": list(opps)}
+            clashes.append({"problem": problem, "cases": [c.id for c in cases], "solutions": n})
+    return len(shared), clashes
+
+
+def problem_key(problem: Problem) -> tuple[str, tuple[str, ...], tuple[str, ...]]:
+    """``(ball, sorted teammates, sorted opponents)``: equal exactly when retrieval cannot tell
+    the two problems apart."""
+    return problem.ball, tuple(sorted(problem.teammates)), tuple(sorted(problem.opponents))
+
+
+def solution_key(case: Case) -> bytes:
+    """The case's solution, msgspec-encoded, in the teammate order of :func:`problem_key`.
+
+    Teammate action lists follow ``problem.teammates`` and passes name teammates by their place
+    there, so the solution is rewritten for the teammates sorted by label: the action lists are
+    reordered and every ``teammateK`` receiver renumbered. Teammates with the same label can be
+    sorted in several ways; the key is the smallest encoding over them. So two cases of the same
+    problem have the same key exactly when one's plan is the other's with its teammates (and
+    their action lists and passes) permuted between equal labels. Opponents are never named by
+    place, so their order does not matter.
+    """
+    return min(msgspec.json.encode(_reordered(case.solution, order))
+               for order in _sorting_orders(case.problem.teammates))
+
+
+def _sorting_orders(labels: tuple[str, ...]) -> list[tuple[int, ...]]:
+    """Every ``order`` with ``[labels[i] for i in order]`` sorted (one unless labels repeat)."""
+    by_label = sorted(range(len(labels)), key=labels.__getitem__)
+    ties = [list(group) for _, group in groupby(by_label, key=labels.__getitem__)]
+    return [sum(parts, ()) for parts in product(*(permutations(t) for t in ties))]
+
+
+def _reordered(solution: Solution, order: tuple[int, ...]) -> Solution:
+    """The solution with teammate ``order[j]`` moved to place ``j`` (lists and passes)."""
+    place = {old: new for new, old in enumerate(order)}
+
+    def renumbered(action: Action) -> Action:
+        if isinstance(action, Pass) and action.to != "coordinator":
+            return Pass(to=f"teammate{place[int(action.to[8:]) - 1] + 1}")
+        return action
+
+    return Solution(coordinator=tuple(map(renumbered, solution.coordinator)),
+                    teammates=tuple(tuple(map(renumbered, solution.teammates[i])) for i in order))
+
+
+def _conflict_line(group: dict) -> str:
+    """``ball f,c | teammates r,vf | opponents f,m lf,f: a, b (2 solutions)`` (``-``: none)."""
+    p = group["problem"]
+    return (f"ball {p['ball']} | teammates {' '.join(p['teammates']) or '-'} | "
+            f"opponents {' '.join(p['opponents']) or '-'}: {', '.join(group['cases'])} "
+            f"({group['solutions']} solutions)")
 
 
 def mirror(args: argparse.Namespace) -> int:

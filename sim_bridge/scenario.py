@@ -5,6 +5,7 @@ Example (``sim_bridge/scenarios/midfield.toml`` is a full one)::
     name = "midfield"
     time_limit_s = 60.0
     attacking_team = "blue"           # blue attacks +x, red attacks -x
+    group = "training"                # "training" or "test" (the default); see below
 
     [ball]
     x_m = 0.5
@@ -23,6 +24,11 @@ Example (``sim_bridge/scenarios/midfield.toml`` is a full one)::
     y_m = 0.3
     theta_rad = 0.0
 
+``group`` keeps the evaluation honest: a *training* scene is one that was used to author or tune
+a case, a threshold or a parameter; a *test* scene never is, and results are reported per group,
+so a number measured on the scenes the system was tuned on is never passed off as a held-out one.
+A new scene is ``"test"`` unless it is ever used for tuning.
+
 A file that does not match gets a :class:`ScenarioError` naming the file and the field.
 """
 
@@ -30,13 +36,14 @@ from __future__ import annotations
 
 from importlib import resources
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Literal
 
 import msgspec
 
 from sim_bridge.constants import HALF_LENGTH_M, HALF_WIDTH_M
 
 Team = Annotated[str, msgspec.Meta(pattern="^[a-z0-9_-]+$")]
+Group = Literal["training", "test"]
 NonNegative = Annotated[float, msgspec.Meta(ge=0.0)]
 
 
@@ -89,6 +96,9 @@ class Scenario(msgspec.Struct, forbid_unknown_fields=True):
     ball: BallPlacement
     robots: Annotated[list[Placement], msgspec.Meta(min_length=1)]
     attacking_team: Team = "blue"
+    #: "training": used to author or tune a case, a threshold or a parameter; "test": never used
+    #: for that. Results are reported per group, so held-out numbers stay held out.
+    group: Group = "test"
     description: str = ""
     perturbation: Perturbation = msgspec.field(default_factory=Perturbation)
 

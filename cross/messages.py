@@ -224,11 +224,18 @@ class Assignment(msgspec.Struct, kw_only=True):
 
 
 class RetrievalRecord(msgspec.Struct, kw_only=True):
-    """One retrieval, for experiments: which case, how similar, how long it took.
+    """One retrieval and its explanation: which case, why, how long it took.
 
     ``time_us`` is the wall time of the call; ``cpu_us`` the deciding thread's CPU time over it
     (``CLOCK_THREAD_CPUTIME_ID``), which leaves out the other threads that ran meanwhile (zenoh's
     callbacks, other processes). 0 for a record written without it.
+
+    The explanation: ``sim``/``dist``/``cost`` of the case (SimQ, DistQ, CostQ for Q-CBR; the
+    ball similarity and the adaptation cost in metres for the metric method); ``robots`` the robot
+    that plays each teammate slot of the case; the ``runner_up`` and its scores; ``fallback`` when
+    no case applied (the reactive play), with ``reason`` saying why in one line; ``adopted`` when
+    the retrieved play replaced the one under way; and the problem as the coordinator saw it, in
+    EOPRA_6 labels (``ball``, ``teammates``, ``opponents``, in the strategy's ``frame``).
     """
 
     case: str
@@ -236,6 +243,18 @@ class RetrievalRecord(msgspec.Struct, kw_only=True):
     cpu_us: Finite = 0.0
     sim: Finite = 0.0
     cost: Finite = 0.0
+    dist: Finite = 0.0
+    fallback: bool = False
+    adopted: bool = False
+    reason: str = ""
+    robots: list[int] = []
+    runner_up: str = ""
+    runner_up_sim: Finite = 0.0
+    runner_up_cost: Finite = 0.0
+    frame: str = ""
+    ball: str = ""
+    teammates: list[str] = []
+    opponents: list[str] = []
 
 
 class TeamState(Message):

@@ -3,7 +3,7 @@
 Each step builds a :class:`Situation` (own percepts and pose, the teammates heard from, the
 elected coordinator and this robot's assignment from it) and asks the strategy for an intent.
 
-- Attacking strategies (``reactive``, ``qcbr``, ``metric``) elect a coordinator among teammates
+- Attacking strategies (``reactive``, ``qcbr``, ``qcbr-paper``, ``metric``) elect a coordinator among teammates
   (:mod:`processes.election`). Every robot uses its own claim of the previous tick, the age its
   teammates' claims have when they arrive, so all robots decide on the same claims.
 - Opponent strategies (``goalie``, ``defender``) play alone.
@@ -32,7 +32,7 @@ from processes.strategies.goalie import Goalie, GoalieParams
 from processes.strategies.reactive import Reactive, ReactiveParams
 from processes.strategies.situation import Situation
 
-TEAM_STRATEGIES = ("qcbr", "metric", "reactive")
+TEAM_STRATEGIES = ("qcbr", "qcbr-paper", "metric", "reactive")
 SOLO_STRATEGIES = ("goalie", "defender")
 
 
@@ -61,6 +61,12 @@ def _qcbr(params: Mapping[str, Any]):
     return make_qcbr(params)
 
 
+def _qcbr_paper(params: Mapping[str, Any]):
+    from processes.strategies.qcbr import make_qcbr_paper
+
+    return make_qcbr_paper(params)
+
+
 def _metric(params: Mapping[str, Any]):
     from processes.strategies.metric import make_metric
 
@@ -68,7 +74,7 @@ def _metric(params: Mapping[str, Any]):
 
 
 FACTORIES: dict[str, Callable[[Mapping[str, Any]], Any]] = {
-    "qcbr": _qcbr, "metric": _metric, "reactive": _reactive, "goalie": _goalie, "defender": _defender,
+    "qcbr": _qcbr, "qcbr-paper": _qcbr_paper, "metric": _metric, "reactive": _reactive, "goalie": _goalie, "defender": _defender,
 }
 
 

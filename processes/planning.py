@@ -30,10 +30,7 @@ from cross.messages import Action, Intent, Motion, Odometry, Percepts, Pose, Ref
 from cross.node import Input, OnTick, Output, RoleContext, main
 from processes.field import HALF_LENGTH_M, attack_sign, to_field, to_robot, wrap
 from processes.roles import OncePerTick, TrialWatch, only, params_of, same_tick
-from qcbr.eopra import REGIONS, distance_bounds, parse_label
-
-_FAR_CLASS_M = 0.5  # how far beyond 3 m the open-ended "ft" class is taken to be
-
+from qcbr.eopra import label_point
 
 class PlanningParams(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     """Tuning of the planner; speeds are wishes, control enforces the gait limits."""
@@ -250,19 +247,6 @@ class Planning:
         if abs(bearing) <= self.p.face_tolerance_rad:
             return Motion()
         return Motion(omega_rps=self.p.turn_gain * bearing)
-
-
-def label_point(label: str) -> tuple[float, float]:
-    """A representative robot-frame point of an EOPRA_6 label: the region's centre direction at
-    the middle of the distance class (``ft``, which is open, half a metre past its bound)."""
-    parsed = parse_label(label)
-    if parsed is None:
-        return (0.0, 0.0)
-    region, distance = parsed
-    lo, hi = distance_bounds(distance)
-    r = lo + _FAR_CLASS_M if math.isinf(hi) else (lo + hi) / 2
-    angle = REGIONS.index(region) * math.pi / 4
-    return r * math.cos(angle), r * math.sin(angle)
 
 
 class PlanningRole:

@@ -48,9 +48,16 @@ class _Action(msgspec.Struct, frozen=True, forbid_unknown_fields=True, omit_defa
 
 
 class WalkTo(_Action, tag="walk_to"):
-    """Walk to a qualitative position (seen by the coordinator in the case) or to the ball."""
+    """Walk to a qualitative position or to the ball.
+
+    ``anchor`` says what a label is seen from: ``coordinator``, the coordinator in the case (the
+    paper's reading), or ``ball``, the ball, facing the opponent goal. A place near the ball stays
+    the same place for every coordinator, so reuse need not carry it through the coordinator's
+    position and heading.
+    """
 
     target: Target
+    anchor: Literal["coordinator", "ball"] = "coordinator"
 
 
 class Kick(_Action, tag="kick"):
@@ -148,17 +155,21 @@ class MetricPart(MetricScene, frozen=True, forbid_unknown_fields=True):
 
     ``ball_scope`` and each of ``opponent_scopes`` are the half-axes ``(tau_x, tau_y)`` in metres of
     the ellipse around the ball and around each opponent. ``ball_target`` is where the solution sends
-    the ball (absent: no free-path check).
+    the ball (absent: no free-path check). ``targets`` are the field points the solution sends each
+    teammate to, as Ros et al. store them (absent: the run targets are the solution's labels).
     """
 
     ball_scope: Point = (0.6, 0.4)
     opponent_scopes: tuple[Point, ...] = ()
     ball_target: Optional[Point] = None
+    targets: tuple[Point, ...] = ()
 
     def __post_init__(self) -> None:
         if len(self.opponent_scopes) != len(self.opponents):
             raise QcbrError(f"metric.opponent_scopes has {len(self.opponent_scopes)} ellipses for "
                             f"{len(self.opponents)} opponents")
+        if self.targets and len(self.targets) != len(self.teammates):
+            raise QcbrError(f"metric.targets has {len(self.targets)} points for {len(self.teammates)} teammates")
         for tau in (self.ball_scope, *self.opponent_scopes):
             if not (tau[0] > 0.0 and tau[1] > 0.0):
                 raise QcbrError(f"metric scope half-axes must be positive, got {list(tau)}")

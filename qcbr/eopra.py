@@ -86,6 +86,28 @@ def distance_bounds(name: str, delta_m: float = DELTA_M) -> tuple[float, float]:
     return lo, hi
 
 
+#: The distance, as a multiple of δ, that stands for each class wherever a label must become a
+#: point: the middle of the class; ``ft``, which is open, half a δ past its bound (the camera
+#: sees no farther than 3 m, so a farther place is only ever "a little beyond sight").
+REPRESENTATIVE_DISTANCE: dict[str, float] = {"vc": 1 / 6, "c": 0.5, "m": 5 / 6, "f": 1.25, "vf": 2.25, "ft": 3.5}
+
+
+def representative_polar(label: str, delta_m: float = DELTA_M) -> tuple[float, float]:
+    """``(bearing_rad, distance_m)`` standing for a label: its region's centre direction (a
+    multiple of 45°) at its class's :data:`REPRESENTATIVE_DISTANCE`; ``(0, 0)`` for ``eq``."""
+    parts = parse_label(label)
+    if parts is None:
+        return 0.0, 0.0
+    region, distance = parts
+    return REGIONS.index(region) * math.pi / 4, REPRESENTATIVE_DISTANCE[distance] * delta_m
+
+
+def label_point(label: str, delta_m: float = DELTA_M) -> tuple[float, float]:
+    """The point, in the observer's frame, that stands for a label (:func:`representative_polar`)."""
+    bearing, distance = representative_polar(label, delta_m)
+    return distance * math.cos(bearing), distance * math.sin(bearing)
+
+
 def label_of(region: str, distance: str) -> str:
     """Format a label from a region and a distance class, checking both."""
     _index(REGIONS, region, "region")

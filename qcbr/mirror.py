@@ -73,4 +73,5 @@ def _mirror_metric(m: MetricPart) -> MetricPart:
         teammates=tuple(flip(t) for t in m.teammates),
         opponents=tuple(flip(o) for o in m.opponents),
         ball_target=None if m.ball_target is None else flip(m.ball_target),
+        targets=tuple(flip(t) for t in m.targets),
     )

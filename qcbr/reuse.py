@@ -18,8 +18,8 @@ coordinator). The **Composition Algorithm** (paper's Algorithm 4, after Perico e
 3. *Distance*: the executor–R_ret distance, re-discretised into the six classes.
 
 Where the metric values of qualitative classes are needed, R_ret stands at its region's centre
-bearing (a multiple of 45°: f 0°, lf 45°, l 90°, ...) and at :data:`REPRESENTATIVE_DISTANCE` of its
-class (the middle of the class; ``ft``, which is open, at 4.5·δ, the middle of 3δ..6δ).
+bearing (a multiple of 45°: f 0°, lf 45°, l 90°, ...) and at the representative distance of its
+class (:func:`qcbr.eopra.representative_polar`, the one label-to-point rule of the project).
 
 Conflicts, resolved the same way every time (``resolution`` of :class:`Adaptation`):
 
@@ -57,8 +57,6 @@ M = eopra.M  # the regions of EOPRA_6 are made of OPRA_6 sectors
 N_SECTORS = 4 * M
 SECTOR_RAD = math.pi / (2 * M)  # sector s is centred on s * SECTOR_RAD (a ray for even s)
 
-#: The distance, as a multiple of δ, that stands for each class in the law of cosines.
-REPRESENTATIVE_DISTANCE: dict[str, float] = {"vc": 1 / 6, "c": 0.5, "m": 5 / 6, "f": 1.25, "vf": 2.25, "ft": 4.5}
 
 Resolution = Literal["unique", "several", "none", "coordinator", "arrived"]
 
@@ -114,13 +112,6 @@ class Adaptation(msgspec.Struct, frozen=True):
     distance_m: float
 
 
-def representative_point(label: str, delta_m: float = DELTA_M) -> tuple[float, float]:
-    """``(bearing_rad, distance_m)`` standing for a label: its region centre and class representative."""
-    parts = eopra.parse_label(label)
-    if parts is None:
-        return 0.0, 0.0
-    region, distance = parts
-    return REGIONS.index(region) * math.pi / 4, REPRESENTATIVE_DISTANCE[distance] * delta_m
 
 
 def adapt(view: ExecutorView, case_label: str, delta_m: float = DELTA_M) -> Adaptation:
@@ -136,7 +127,7 @@ def adapt(view: ExecutorView, case_label: str, delta_m: float = DELTA_M) -> Adap
             triangulated=(i,), resolution="coordinator",
             bearing_rad=eopra.normalize_angle(view.coordinator_bearing_rad), distance_m=d_ce,
         )
-    ret_bearing, d_cr = representative_point(case_label, delta_m)
+    ret_bearing, d_cr = eopra.representative_polar(case_label, delta_m)
     region = eopra.parse_label(case_label)[0]  # type: ignore[index]
     ks = [(3 * REGIONS.index(region) + d) % N_SECTORS for d in (-1, 0, 1)]
     candidates = tuple(int(s) for s in compose_sectors(i, j, ks, range(N_SECTORS), M).any(axis=1).nonzero()[0])
@@ -241,8 +232,8 @@ def _pass_to_player(action: Action, players: list[int]) -> Action:
 
 def _in_executor_frame(action: Action, view: ExecutorView, delta_m: float) -> Action:
     target = getattr(action, "target", None)
-    if target is None or target not in eopra.LABEL_INDEX:
-        return action  # no target, or a named one (ball, goal) that every robot perceives itself
+    if target is None or target not in eopra.LABEL_INDEX or getattr(action, "anchor", "") == "ball":
+        return action  # no target, a named one (ball, goal) or one seen from the ball: every robot perceives those itself
     return msgspec.structs.replace(action, target=adapt(view, target, delta_m).target)
 
 
@@ -250,9 +241,7 @@ __all__ = [
     "Adaptation",
     "ExecutorPlan",
     "ExecutorView",
-    "REPRESENTATIVE_DISTANCE",
     "ReuseResult",
     "adapt",
-    "representative_point",
     "reuse",
 ]

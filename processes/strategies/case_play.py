@@ -1,14 +1,22 @@
 """The coordinator and executor behaviour that Q-CBR and the metric method share.
 
-The coordinator retrieves every ``retrieve_every_s`` (how, is the subclass's :meth:`retrieve`)
-and keeps the play in between. A new retrieval replaces the play under way only if it names
-another play and the ball has moved (``replan_ball_moved_m``) or the play has lasted
-``play_max_s``: walking to the ball changes what the coordinator sees, not the play. The
-coordinator plays the ball action of the case, holding a pass (waiting at the ball) until the
-receiver is near its point, the play has lasted ``pass_wait_s`` or an opponent comes within
-``pass_pressure_m`` of the ball. A retrieval without a candidate falls back to the reactive
-play, teammates told to wait. Executors follow the coordinator's latest assignment
-(:func:`team_play.next_action`); robots without one stand and watch the ball.
+The coordinator retrieves a case (how, is the subclass's :meth:`retrieve`) and plays the ball
+action of the case, holding a pass (waiting at the ball) until the receiver is near its point, the
+play has lasted ``pass_wait_s`` or an opponent comes within ``pass_pressure_m`` of the ball. A
+retrieval without a candidate falls back to the reactive play, teammates told to wait. Executors
+follow the coordinator's latest assignment (:func:`team_play.next_action`); robots without one
+stand and watch the ball. How long a play lasts is ``commit``'s choice, the same for both methods:
+
+- ``commit = true``: an adopted case is played out, as Ros et al. play theirs: it is abandoned
+  only when its conditions fail — the coordinator loses the ball, an opponent takes it (within
+  ``taken_m`` and nearer to it than the coordinator), or the play has lasted ``commit_max_s`` —
+  and no retrieval is made while it holds. The pass's receiver, once it is nearer to the ball and
+  so becomes the coordinator, finishes its own action list of the case (its shot at goal)
+  instead of retrieving anew, if the case's assignment reached it within ``inherit_s``.
+- ``commit = false``: the coordinator retrieves every ``retrieve_every_s``; a new retrieval
+  replaces the play under way only if it names another play and the ball has moved
+  (``replan_ball_moved_m``) or the play has lasted ``play_max_s`` (walking to the ball changes
+  what the coordinator sees, not the play). A new coordinator retrieves at once.
 """
 
 from __future__ import annotations
@@ -24,7 +32,7 @@ from cross.messages import Action, Assignment, Intent, RetrievalRecord
 from processes.strategies.playbook import play_of
 from processes.strategies.reactive import Reactive
 from processes.strategies.situation import Situation, intent, search
-from processes.strategies.team_play import next_action, opponents_seen
+from processes.strategies.team_play import BALL_ACTIONS, next_action, opponents_seen
 
 
 class CasePlayParams(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
@@ -35,6 +43,10 @@ class CasePlayParams(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     pass_pressure_m: float = 1.2  # ... or at once when an opponent is this close to the ball
     replan_ball_moved_m: float = 0.5  # a play goes on until the ball has moved this far ...
     play_max_s: float = 8.0  # ... or for this long; a retrieval of another play waits till then
+    commit: bool = True  # play an adopted case out (see the module docstring)
+    commit_max_s: float = 20.0
+    taken_m: float = 0.3
+    inherit_s: float = 2.0
     period_s: float = 0.05
     situations: str = ""  # another authored list instead of the shipped one
 
@@ -62,16 +74,16 @@ class CasePlayer(ABC):
         self.p = params
         self.reactive = Reactive()
         self.every_ticks = max(1, round(params.retrieve_every_s / params.period_s))
-        self.play: Play | None = None
-        self.retrieved_tick = 0
+        self.reset()
 
     @abstractmethod
     def retrieve(self, s: Situation, ball: tuple[float, float]) -> tuple[Play, RetrievalRecord]:
         """Retrieve and reuse a case for the coordinator's situation ``s`` (ball in its frame)."""
 
     def reset(self) -> None:
-        self.play = None
+        self.play: Play | None = None
         self.retrieved_tick = 0
+        self.received: tuple[Assignment, int] | None = None  # the last assignment, and when it came
 
     def decide(self, s: Situation) -> Intent:
         if not s.playing:
@@ -80,6 +92,7 @@ class CasePlayer(ABC):
             return self._coordinate(s)
         self.play = None
         if s.assignment is not None and s.assignment.actions:
+            self.received = (s.assignment, s.tick)
             chosen = next_action(list(s.assignment.actions), s, self.p.reach_m)
             return Intent(strategy=self.name, action=chosen, case=s.assignment.case)
         return intent(self.name, "wait") if s.ball_robot() is not None else search(self.name, s)
@@ -90,12 +103,24 @@ class CasePlayer(ABC):
             self.play = None
             return search(self.name, s)
         record = None
-        if self.play is None or s.tick - self.retrieved_tick >= self.every_ticks:
+        if self.p.commit:
+            if self.play is None:
+                self.play = self._inherited(s)
+            held = self.play is not None and not self.play.fallback and self._holds(s)
+            # A failed case is replaced at once; the reactive play, every retrieve_every_s.
+            due = self.play is None or not self.play.fallback or s.tick - self.retrieved_tick >= self.every_ticks
+            if not held and due:
+                self.play, record = self.retrieve(s, ball)
+                self.retrieved_tick = s.tick
+                record.adopted = True
+        elif self.play is None or s.tick - self.retrieved_tick >= self.every_ticks:
             found, record = self.retrieve(s, ball)
             self.retrieved_tick = s.tick
             if not (_same_play(self.play, found) or self._play_goes_on(s)):
                 found.ball_field = s.ball_field()
                 self.play = found
+                record.adopted = True
+        self.received = None
         play = self.play
         if play.fallback:
             chosen = self.reactive.decide(s).action
@@ -105,6 +130,24 @@ class CasePlayer(ABC):
                 chosen = Action(action="walk_to", target="ball")  # wait at the ball for the run
         return Intent(strategy=self.name, action=chosen, case=play.case, retrieval=record,
                       assignments=play.assignments)
+
+    def _inherited(self, s: Situation) -> Play | None:
+        """The play of a robot that has just become coordinator while executing a case: its own
+        actions of that case, played to the end (the receiver of a pass shoots)."""
+        if self.received is None or s.tick - self.received[1] > round(self.p.inherit_s / self.p.period_s):
+            return None
+        assignment = self.received[0]
+        if not any(a.action in BALL_ACTIONS for a in assignment.actions):
+            return None
+        return Play(s.tick, assignment.case, list(assignment.actions), [])
+
+    def _holds(self, s: Situation) -> bool:
+        """Whether a committed play's conditions still hold (the ball is seen: the caller checked)."""
+        if s.tick - self.play.tick >= round(self.p.commit_max_s / self.p.period_s):
+            return False
+        ball = s.ball_robot()
+        mine = math.hypot(*ball)
+        return not any(math.dist(o, ball) <= self.p.taken_m and math.dist(o, ball) < mine for o in opponents_seen(s))
 
     def _play_goes_on(self, s: Situation) -> bool:
         """Whether the play under way is still the one to play: the coordinator's own walk to the

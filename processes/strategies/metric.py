@@ -5,8 +5,10 @@ The coordinator describes the scene in the field frame as its localization gives
 the opponents in view (through its pose). Plays are authored for the team attacking +x, so a
 team attacking -x turns its scene by half a turn first and its answers back. Retrieval is
 :class:`qcbr.metric.MetricRetriever`; reuse moves the case with the ball's displacement, as Ros et
-al. adapt it: every label of the case (seen by the case's coordinator) becomes the field point it
-names from the moved case coordinator, so executors get metric targets. The rest (keeping the
+al. adapt it: each teammate's run goes to the field point the case stores for it, moved the same
+way (``targets = "stored"``, as Ros et al. store positions; ``"labels"``: the point its label
+names from the moved case coordinator), and every other label of the case becomes the field point
+it names from the moved case coordinator, so executors get metric targets. The rest (keeping the
 play, holding a pass, executing, falling back to the reactive play) is :mod:`case_play`.
 """
 
@@ -14,12 +16,13 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Literal
 
 import msgspec
 
 from cross.messages import Action, Assignment, RetrievalRecord
 from processes.field import to_field
-from processes.planning import label_point
+from qcbr.eopra import label_point
 from processes.strategies.case_play import CasePlayer, CasePlayParams, Play, fallback_play, timed
 from processes.strategies.playbook import SITUATIONS, casebase
 from processes.strategies.situation import Situation
@@ -32,6 +35,7 @@ from qcbr.metric import CLEARANCE_M, COST_THRESHOLD_M, MetricRetriever
 class MetricParams(CasePlayParams, kw_only=True, forbid_unknown_fields=True):
     cost_threshold_m: float = COST_THRESHOLD_M
     clearance_m: float = CLEARANCE_M
+    targets: Literal["stored", "labels"] = "stored"
 
 
 class Metric(CasePlayer):
@@ -60,8 +64,7 @@ class Metric(CasePlayer):
             opponents=tuple(authored(to_field(pose, *o)) for o in opponents_seen(s)),
         )
         found, wall_us, cpu_us = timed(self.retriever.retrieve, scene)
-        record = RetrievalRecord(case=found.case.id, time_us=wall_us, cpu_us=cpu_us, sim=found.sim or 0.0,
-                                 cost=found.cost_m or 0.0)
+        record = _explain(found, scene, [m.robot for m in mates], self.p.cost_threshold_m, wall_us, cpu_us)
         if found.fallback:
             return fallback_play(s, found.case.id, [m.robot for m in mates]), record
         case = found.case
@@ -77,8 +80,12 @@ class Metric(CasePlayer):
         players = found.teammates or ()
         receivers = {"coordinator": pose[:2]}
         receiving: dict[tuple[float, float], int] = {}
+        stored = case.metric.targets if self.p.targets == "stored" else ()
         for slot, player in enumerate(players):
-            point = field_point(runs[slot][0]) if runs[slot] else (mates[player].x_m, mates[player].y_m)
+            if stored:
+                point = authored((stored[slot][0] + dx, stored[slot][1] + dy))
+            else:
+                point = field_point(runs[slot][0]) if runs[slot] else (mates[player].x_m, mates[player].y_m)
             receivers[f"teammate{slot + 1}"] = point
             receiving[point] = mates[player].robot
 
@@ -95,12 +102,33 @@ class Metric(CasePlayer):
         assignments = []
         for slot, player in enumerate(players):
             actions = [wire(a) for a in case.solution.teammates[slot]]
+            if stored and runs[slot]:  # the run goes to the stored point, not to its label's
+                run = actions.index(next(a for a in actions if a.action == "walk_to" and a.x_m is not None))
+                actions[run] = Action(action="walk_to", x_m=receivers[f"teammate{slot + 1}"][0],
+                                      y_m=receivers[f"teammate{slot + 1}"][1])
             first = next((a for a in actions if a.x_m is not None), None)
             assignments.append(Assignment(robot=mates[player].robot, case=case.id, actions=actions,
                                           target_x_m=first.x_m if first else None,
                                           target_y_m=first.y_m if first else None))
         coordinator = [wire(a) for a in case.solution.coordinator]
         return Play(s.tick, case.id, coordinator, assignments, receivers=receiving), record
+
+
+def _explain(found, scene: qc.MetricScene, robots: list[int], threshold_m: float, wall_us: float,
+             cpu_us: float) -> RetrievalRecord:
+    """The retrieval's record and explanation; the problem's labels are the scene seen from the
+    coordinator, for a reader to compare with Q-CBR's."""
+    runner = found.ranking[1] if len(found.ranking) > 1 else None
+    reason = ("no case whose ball and opponents' ellipses, cost (<= "
+              f"{threshold_m:g} m) and free path fit: the reactive play" if found.fallback
+              else "the lowest adaptation cost of the applicable cases")
+    problem = scene.problem()
+    return RetrievalRecord(
+        case=found.case.id, time_us=wall_us, cpu_us=cpu_us, sim=found.sim or 0.0, cost=found.cost_m or 0.0,
+        fallback=found.fallback, reason=reason, robots=[robots[p] for p in found.teammates or ()],
+        runner_up=runner.id if runner else "", runner_up_sim=runner.sim if runner else 0.0,
+        runner_up_cost=runner.cost_m if runner else 0.0, frame="field", ball=problem.ball,
+        teammates=list(problem.teammates), opponents=list(problem.opponents))
 
 
 def make_metric(params) -> Metric:

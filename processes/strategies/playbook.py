@@ -22,11 +22,12 @@ from __future__ import annotations
 from functools import lru_cache
 from itertools import combinations
 from pathlib import Path
+from typing import Literal
 
 import msgspec
 
 from cross.config import ConfigError
-from qcbr.cases import Action, Case, CaseBase, MetricPart, Pass, Solution, WalkTo
+from qcbr.cases import Action, Case, CaseBase, MetricPart, Pass, Problem, Solution, WalkTo
 from qcbr.eopra import EQ, label
 from qcbr.errors import QcbrError
 from qcbr.mirror import SUFFIX, augment
@@ -71,14 +72,29 @@ def load_situations(path: Path = SITUATIONS) -> list[Situation]:
         raise ConfigError(f"{path}: {exc}") from None
 
 
-def cases_of(s: Situation) -> list[Case]:
-    """The cases of one situation: all of its opponents seen, then every smaller subset."""
-    def seen(p: Point) -> str:
-        name = label(s.coordinator, p)
+Frame = Literal["body", "attack"]
+Anchor = Literal["coordinator", "ball"]
+
+
+def cases_of(s: Situation, frame: Frame = "body", anchor: Anchor = "coordinator") -> list[Case]:
+    """The cases of one situation: all of its opponents seen, then every smaller subset.
+
+    ``frame`` orients the coordinator's labels: ``body``, along its heading (the paper), or
+    ``attack``, along the direction of attack (+x here), which does not turn as the robot turns.
+    ``anchor`` says what the teammates' run targets are seen from (:class:`qcbr.cases.WalkTo`).
+    """
+    viewpoint = s.coordinator if frame == "body" else (*s.coordinator[:2], 0.0)
+
+    def seen(p: Point, origin=viewpoint) -> str:
+        name = label(origin, p)
         return "f,vc" if name == EQ else name
 
-    teammate_plays = tuple(
-        (WalkTo(target=seen(target)), *actions) for target, actions in zip(s.teammate_targets, s.teammate_actions))
+    def run(target: Point) -> WalkTo:
+        if anchor == "ball":
+            return WalkTo(target=seen(target, (*s.ball, 0.0)), anchor="ball")
+        return WalkTo(target=seen(target))
+
+    teammate_plays = tuple((run(target), *actions) for target, actions in zip(s.teammate_targets, s.teammate_actions))
     passes = [a for a in s.coordinator_actions if isinstance(a, Pass) and a.to != "coordinator"]
     ball_target = s.teammate_targets[int(passes[0].to[8:]) - 1] if passes else None
     cases = []
@@ -89,10 +105,12 @@ def cases_of(s: Situation) -> list[Case]:
             metric = MetricPart(
                 ball=s.ball, coordinator=s.coordinator, teammates=tuple(s.teammates), opponents=opponents,
                 ball_scope=BALL_SCOPE_M, opponent_scopes=(OPPONENT_SCOPE_M,) * len(opponents),
-                ball_target=ball_target,
+                ball_target=ball_target, targets=tuple(s.teammate_targets),
             )
+            problem = Problem(teammates=tuple(seen(t) for t in s.teammates), ball=seen(s.ball),
+                              opponents=tuple(seen(o) for o in opponents))
             suffix = "" if subset == everyone else "/sees-" + ("".join(str(i + 1) for i in subset) or "none")
-            cases.append(Case(id=s.id + suffix, problem=metric.problem(),
+            cases.append(Case(id=s.id + suffix, problem=problem,
                               solution=Solution(coordinator=tuple(s.coordinator_actions), teammates=teammate_plays),
                               metric=metric))
     return cases
@@ -106,11 +124,11 @@ def play_of(case_id: str) -> str:
     return base + SUFFIX if mirrored else base
 
 
-@lru_cache(maxsize=4)
-def casebase(path: Path = SITUATIONS) -> CaseBase:
-    """The case base of the situations at ``path``, with the mirrored copies."""
+@lru_cache(maxsize=8)
+def casebase(path: Path = SITUATIONS, frame: Frame = "body", anchor: Anchor = "coordinator") -> CaseBase:
+    """The case base of the situations at ``path`` (see :func:`cases_of`), with the mirrored copies."""
     situations = load_situations(path)
     try:
-        return augment(CaseBase(cases=tuple(c for s in situations for c in cases_of(s))))
+        return augment(CaseBase(cases=tuple(c for s in situations for c in cases_of(s, frame, anchor))))
     except (QcbrError, ValueError) as exc:
         raise ConfigError(f"{path}: {exc}") from None

@@ -1,56 +1,82 @@
 """Q-CBR (PAPER.md §2 and §4): the coordinator retrieves a case from its own egocentric view
-and tells its teammates, in their own frames, where to go and what to do.
+and tells its teammates where to go and what to do.
 
-The coordinator builds the problem from what it perceives: the ball's EOPRA_6 label in its own
-frame, its teammates' labels (seen, or placed from the team channel, :mod:`team_play`) and the
-labels of the opponents in view. It retrieves with Algorithm 1 (:class:`qcbr.retrieval.Retriever`)
-and reuses the case with Algorithm 5 (:func:`qcbr.reuse.reuse`): each executor gets, through the
-team channel, its target as a label in its own frame (R_ret, its place in the case, reported for
-experiments) and the case's actions with every label re-expressed in its frame the same way;
-the first of those actions is its run to where the play wants it. Each retrieval is recorded in
-the intent (case, time, SimQ, CostQ). Coordinating and executing: :mod:`case_play`.
+The coordinator builds the problem from what it perceives: the ball's EOPRA_6 label, its
+teammates' labels (seen, or placed from the team channel, :mod:`team_play`) and the labels of the
+opponents in view. It retrieves with Algorithm 1 (:class:`qcbr.retrieval.Retriever`) and reuses
+the case. Two strategies share this code and differ only in their parameters' defaults:
+
+- ``qcbr-paper``, the method as printed: labels in the coordinator's body frame (``frame =
+  "body"``), and Algorithm 5 (:func:`qcbr.reuse.reuse`) for every executor: its target as a
+  label in its own frame, through the coordinator, by OPRA_6 composition and triangulation
+  (``anchor = "coordinator"``); the first of its actions is its run there.
+- ``qcbr``, our strongest: labels oriented along the direction of attack, which the robot's
+  localization heading gives (``frame = "attack"``; the body frame while it has no pose), so a
+  scene is the same problem whichever way the coordinator happens to face; and each run target
+  held as a label seen from the ball, facing the opponent goal (``anchor = "ball"``), placed at
+  the ball the coordinator sees, so it needs neither the coordinator's pose nor its heading.
+
+Retrieval stays qualitative in both. Each retrieval is recorded with its explanation in the intent
+(:class:`cross.messages.RetrievalRecord`). Coordinating and executing: :mod:`case_play`.
 """
 
 from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Literal
 
 import msgspec
 
-from cross.messages import Assignment, RetrievalRecord
+from cross.messages import Action, Assignment, RetrievalRecord
 from processes.strategies.case_play import CasePlayer, CasePlayParams, Play, fallback_play, timed
 from processes.strategies.playbook import SITUATIONS, casebase
 from processes.strategies.situation import Situation
 from processes.strategies.team_play import heading_point, opponents_seen, pose_of, teammate_seen, wire_action
 from qcbr.cases import Problem, WalkTo
-from qcbr.eopra import EQ, LABEL_INDEX, label
-from qcbr.retrieval import DEFAULT_THRESHOLD, Retriever
+from qcbr.eopra import EQ, LABEL_INDEX, label, label_point
+from qcbr.retrieval import DEFAULT_THRESHOLD, Retrieval, Retriever
 from qcbr.reuse import ExecutorView, reuse
+
+#: The threshold of ``qcbr``, chosen by goal rate on the training scenes (docs/qcbr.md).
+TUNED_THRESHOLD = 0.75
 
 
 class QcbrParams(CasePlayParams, kw_only=True, forbid_unknown_fields=True):
-    threshold: float = DEFAULT_THRESHOLD
-    matching: str = "best"
+    threshold: float = TUNED_THRESHOLD
+    matching: Literal["best", "fixed"] = "best"
+    frame: Literal["body", "attack"] = "attack"
+    anchor: Literal["coordinator", "ball"] = "ball"
+
+
+#: What ``qcbr-paper`` changes in :class:`QcbrParams`: the method as the paper prints it.
+PAPER = {"threshold": DEFAULT_THRESHOLD, "frame": "body", "anchor": "coordinator"}
 
 
 class Qcbr(CasePlayer):
-    name = "qcbr"
-
-    def __init__(self, params: QcbrParams | None = None) -> None:
+    def __init__(self, params: QcbrParams | None = None, name: str = "qcbr") -> None:
         super().__init__(params or QcbrParams())
+        self.name = name
         path = Path(self.p.situations) if self.p.situations else SITUATIONS
-        self.retriever = Retriever(casebase(path), threshold=self.p.threshold, matching=self.p.matching)
+        self.retriever = Retriever(casebase(path, self.p.frame, self.p.anchor), threshold=self.p.threshold,
+                                   matching=self.p.matching)
 
     def retrieve(self, s: Situation, ball: tuple[float, float]) -> tuple[Play, RetrievalRecord]:
-        mates = [(m, p) for m in s.teammates if not m.fallen and (p := teammate_seen(s, m)) is not None]
-        problem = Problem(teammates=tuple(_label(p) for _, p in mates), ball=_label(ball),
-                          opponents=tuple(_label(o) for o in opponents_seen(s)))
+        turn, frame = self._turn(s)
+
+        def seen(p: tuple[float, float]) -> tuple[float, float]:
+            c, si = math.cos(turn), math.sin(turn)
+            return c * p[0] - si * p[1], si * p[0] + c * p[1]
+
+        mates = [(m, seen(p)) for m in s.teammates if not m.fallen and (p := teammate_seen(s, m)) is not None]
+        problem = Problem(teammates=tuple(_label(p) for _, p in mates), ball=_label(seen(ball)),
+                          opponents=tuple(_label(seen(o)) for o in opponents_seen(s)))
         found, wall_us, cpu_us = timed(self.retriever.retrieve, problem)
-        record = RetrievalRecord(case=found.case_id, time_us=wall_us, cpu_us=cpu_us, sim=found.sim or 0.0,
-                                 cost=float(found.cost or 0))
+        record = self._explain(found, problem, [m.robot for m, _ in mates], frame, wall_us, cpu_us)
         if found.fallback:
             return fallback_play(s, found.case_id, [m.robot for m, _ in mates]), record
+        if self.p.anchor == "ball":
+            return self._reuse_at_ball(s, found, [m for m, _ in mates]), record
         # Placing teammates needed the pose, so there is one whenever there are executors.
         own = None if s.pose is None else (s.pose.x_m, s.pose.y_m, s.pose.theta_rad)
         views = [ExecutorView(executor_bearing_rad=math.atan2(p[1], p[0]),
@@ -73,6 +99,63 @@ class Qcbr(CasePlayer):
         coordinator = [wire_action(a, receivers) for a in reused.coordinator_actions]
         return Play(s.tick, found.case_id, coordinator, assignments, receivers=receiving), record
 
+    def _turn(self, s: Situation) -> tuple[float, str]:
+        """The angle from the robot's frame to the labelling frame, and that frame's name."""
+        if self.p.frame == "body" or s.pose is None:
+            return 0.0, "body"
+        attack_heading = 0.0 if s.attack > 0 else math.pi
+        return s.pose.theta_rad - attack_heading, "attack"
+
+    def _reuse_at_ball(self, s: Situation, found: Retrieval, mates) -> Play:
+        """Each executor's run to its place seen from the ball (facing the opponent goal), put at
+        the ball the coordinator sees; passes go to those places."""
+        ball = s.ball_field()  # None only without a pose, and then there are no executors
+        players = list(found.assignment.teammates) if found.assignment else list(range(len(mates)))
+
+        def at_ball(target: str) -> tuple[float, float]:
+            x, y = label_point(target)
+            return ball[0] + s.attack * x, ball[1] + s.attack * y
+
+        receivers = {} if s.pose is None else {"coordinator": (s.pose.x_m, s.pose.y_m)}
+        receiving: dict[tuple[float, float], int] = {}
+        for slot, player in enumerate(players):
+            runs = [a.target for a in found.case.solution.teammates[slot] if isinstance(a, WalkTo) and a.anchor == "ball"]
+            point = at_ball(runs[0]) if runs else (mates[player].x_m, mates[player].y_m)
+            receivers[f"teammate{slot + 1}"] = point
+            receiving[point] = mates[player].robot
+
+        def wire(action) -> Action:
+            if isinstance(action, WalkTo) and action.anchor == "ball":
+                x, y = at_ball(action.target)
+                return Action(action="walk_to", x_m=x, y_m=y)
+            return wire_action(action, receivers)
+
+        assignments = []
+        for slot, player in enumerate(players):
+            point = receivers[f"teammate{slot + 1}"]
+            assignments.append(Assignment(robot=mates[player].robot, case=found.case_id, target_x_m=point[0],
+                                          target_y_m=point[1],
+                                          actions=[wire(a) for a in found.case.solution.teammates[slot]]))
+        coordinator = [wire(a) for a in found.case.solution.coordinator]
+        return Play(s.tick, found.case_id, coordinator, assignments, receivers=receiving)
+
+    def _explain(self, found: Retrieval, problem: Problem, robots: list[int], frame: str,
+                 wall_us: float, cpu_us: float) -> RetrievalRecord:
+        runner = found.ranking[1] if len(found.ranking) > 1 else None
+        if found.fallback:
+            reason = f"no case of this shape with SimQ > {self.p.threshold:g}: the reactive play"
+        elif found.sim == 1.0:
+            reason = "SimQ = 1: returned at once"
+        else:
+            reason = f"the lowest CostQ of the cases with SimQ > {self.p.threshold:g}"
+        slots = [] if found.assignment is None else [robots[p] for p in found.assignment.teammates]
+        return RetrievalRecord(
+            case=found.case_id, time_us=wall_us, cpu_us=cpu_us, sim=found.sim or 0.0, cost=float(found.cost or 0),
+            dist=float(found.dist or 0), fallback=found.fallback, reason=reason, robots=slots,
+            runner_up=runner.id if runner else "", runner_up_sim=runner.sim if runner else 0.0,
+            runner_up_cost=float(runner.cost) if runner else 0.0, frame=frame, ball=problem.ball,
+            teammates=list(problem.teammates), opponents=list(problem.opponents))
+
 
 def _label(p: tuple[float, float]) -> str:
     name = label((0.0, 0.0, 0.0), p)
@@ -85,3 +168,7 @@ def _bearing_from(observer: tuple[float, float, float], target: tuple[float, flo
 
 def make_qcbr(params) -> Qcbr:
     return Qcbr(msgspec.convert(dict(params), QcbrParams))
+
+
+def make_qcbr_paper(params) -> Qcbr:
+    return Qcbr(msgspec.convert({**PAPER, **dict(params)}, QcbrParams), name="qcbr-paper")

@@ -14,7 +14,7 @@ import math
 
 from cross.messages import Action, TeamState
 from processes.field import to_field, to_robot
-from processes.planning import label_point
+from qcbr.eopra import label_point
 from processes.strategies.situation import Situation
 from qcbr import cases as qc
 

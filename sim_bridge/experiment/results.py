@@ -16,13 +16,14 @@ from typing import Iterator
 import msgspec
 
 
-class Retrieval(msgspec.Struct, kw_only=True):
-    """One decision's retrieval: wall time, the deciding thread's CPU time (0 when not recorded)
-    and the case it returned."""
+class Retrieval(msgspec.Struct, kw_only=True, omit_defaults=True):
+    """One decision's retrieval: wall time, the deciding thread's CPU time (0 when not recorded),
+    the case it returned and whether its play was adopted (replaced the one under way)."""
 
     time_us: float
     case: str
     cpu_us: float = 0.0
+    adopted: bool = False
 
 
 class TrialRecord(msgspec.Struct, kw_only=True, omit_defaults=True):

@@ -67,7 +67,7 @@ class RetrievalLedger:
             _, team, robot, *_ = key.split("/")
             made = self._made.setdefault((team, robot), {})
             made[intent.tick] = Retrieval(time_us=intent.retrieval.time_us, case=intent.retrieval.case,
-                                          cpu_us=intent.retrieval.cpu_us)
+                                          cpu_us=intent.retrieval.cpu_us, adopted=intent.retrieval.adopted)
 
     def trial_of(self, tick: int) -> int | None:
         """The trial playing at ``tick``, if the referee said so."""

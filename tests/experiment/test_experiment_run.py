@@ -77,9 +77,10 @@ def test_killed_experiment_resumes_without_losing_or_repeating_a_trial(tmp_path)
     assert {(r.strategy, r.trial) for r in records} == {(s, t) for s in ("qcbr", "metric") for t in (0, 1)}
     assert all(r.single_process and r.seed == 1 and r.outcome in ("goal", "out", "blocked", "timeout")
                for r in records)
-    # Each trial's coordinator retrieves about once a second, timed inside the decision process.
+    # Each trial's coordinator retrieves when a play starts (timed inside the decision process),
+    # and adopts the play it retrieves.
     for r in records:
-        assert len(r.retrievals) >= max(1, int(r.t_outcome_s) // 2)
+        assert len(r.retrievals) >= 1 and r.retrievals[0].adopted
         assert all(x.time_us > 0 and 0 < x.cpu_us and x.case for x in r.retrievals)
 
     report = json.loads((out / "report.json").read_text())

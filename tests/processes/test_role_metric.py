@@ -6,11 +6,10 @@ import math
 
 from cross.messages import BallPercept, Percepts, Pose, RobotPercept, TeamState
 from processes.field import to_robot
-from processes.planning import label_point
-from processes.strategies.metric import Metric
+from processes.strategies.metric import Metric, MetricParams
 from processes.strategies.playbook import load_situations
 from processes.strategies.situation import Situation
-from qcbr.eopra import label
+from qcbr.eopra import label, label_point
 
 
 def scene(case_id: str, team: str = "blue") -> Situation:
@@ -29,10 +28,20 @@ def scene(case_id: str, team: str = "blue") -> Situation:
                      pose=Pose(x_m=me[0], y_m=me[1], theta_rad=me[2]))
 
 
-def test_retrieves_the_authored_scene_and_sends_the_teammate_to_a_metric_target() -> None:
+def test_retrieves_the_authored_scene_and_sends_the_teammate_to_its_stored_target() -> None:
     chosen = Metric().decide(scene("wing-cutback"))
     assert chosen.retrieval.case == "wing-cutback"
     assert chosen.retrieval.sim == 1.0 and chosen.retrieval.cost == 0.0
+    (assigned,) = chosen.assignments
+    s = next(x for x in load_situations() if x.id == "wing-cutback")
+    # the scene is the case's own, so the ball has not moved: the run goes to the stored point
+    expected = tuple(s.teammate_targets[0])
+    assert (assigned.target_x_m, assigned.target_y_m) == expected
+    assert assigned.actions[0].action == "walk_to" and (assigned.actions[0].x_m, assigned.actions[0].y_m) == expected
+
+
+def test_with_label_targets_the_run_goes_where_the_case_label_names() -> None:
+    chosen = Metric(MetricParams(targets="labels")).decide(scene("wing-cutback"))
     (assigned,) = chosen.assignments
     s = next(x for x in load_situations() if x.id == "wing-cutback")
     # the target is the authored run target as the case's label names it from its coordinator
@@ -42,6 +51,7 @@ def test_retrieves_the_authored_scene_and_sends_the_teammate_to_a_metric_target(
     expected = (s.coordinator[0] + c * bearing_dist[0] - si * bearing_dist[1],
                 s.coordinator[1] + si * bearing_dist[0] + c * bearing_dist[1])
     assert (assigned.target_x_m, assigned.target_y_m) == (expected[0], expected[1])
+    assert expected != tuple(s.teammate_targets[0])
     assert assigned.actions[0].action == "walk_to" and assigned.actions[0].x_m == expected[0]
 
 

@@ -8,7 +8,8 @@ import pytest
 
 from cross.messages import Action, Intent, Motion
 from processes.control import Control
-from processes.planning import Planning, label_point
+from processes.planning import Planning
+from qcbr.eopra import label_point
 from role_loop import KinematicWorld
 
 

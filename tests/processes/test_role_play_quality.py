@@ -14,9 +14,9 @@ import pytest
 from cross.messages import Action, Intent, Percepts, Pose, TeamState
 from processes.control import Control
 from processes.planning import Planning, PlanningParams
-from processes.strategies.metric import Metric
+from processes.strategies.metric import Metric, MetricParams
 from processes.strategies.playbook import play_of
-from processes.strategies.qcbr import Qcbr
+from processes.strategies.qcbr import PAPER, Qcbr, QcbrParams
 from processes.strategies.reactive import Reactive
 from processes.strategies.situation import Situation
 from role_loop import KinematicWorld
@@ -78,8 +78,9 @@ def test_the_cases_of_one_situation_are_one_play() -> None:
     assert play_of("wing-cutback~mirror") != play_of("wing-cutback")
 
 
-@pytest.mark.parametrize("strategy", [Qcbr, Metric])
-def test_a_retrieval_of_the_play_under_way_keeps_the_runs_it_gave(strategy) -> None:
+@pytest.mark.parametrize("strategy", [lambda: Qcbr(QcbrParams(**PAPER, commit=False)),
+                                      lambda: Metric(MetricParams(commit=False))])
+def test_without_commit_a_retrieval_of_the_play_under_way_keeps_the_runs_it_gave(strategy) -> None:
     player = strategy()
     calm, _ = coordinator_view("kickoff-pass-right")
     first = player.decide(calm)

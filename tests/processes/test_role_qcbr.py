@@ -12,7 +12,7 @@ from cross.config import ConfigError
 from cross.messages import Action, Assignment, BallPercept, Percepts, Pose, RobotPercept, TeamState
 from processes.field import to_robot
 from processes.strategies.playbook import SITUATIONS, casebase, load_situations
-from processes.strategies.qcbr import Qcbr, QcbrParams
+from processes.strategies.qcbr import PAPER, Qcbr, QcbrParams
 from processes.strategies.situation import Situation
 from qcbr.eopra import label
 
@@ -38,6 +38,11 @@ def test_a_bad_situations_file_names_the_file_and_the_field(tmp_path) -> None:
         casebase(bad)
 
 
+def paper(**params) -> Qcbr:
+    """``qcbr-paper`` with the play loop of before ``commit``: re-retrieval every second."""
+    return Qcbr(QcbrParams(**{**PAPER, "commit": False, **params}), name="qcbr-paper")
+
+
 def coordinator_view(case_id: str) -> tuple[Situation, tuple[float, float, float]]:
     """A coordinator standing exactly in the authored scene ``case_id`` (blue/1, teammate blue/2)."""
     s = next(x for x in load_situations() if x.id == case_id)
@@ -54,7 +59,7 @@ def coordinator_view(case_id: str) -> tuple[Situation, tuple[float, float, float
 
 def test_the_coordinator_retrieves_the_authored_play_and_assigns_its_teammate() -> None:
     situation, mate_pose = coordinator_view("kickoff-pass-right")
-    chosen = Qcbr().decide(situation)
+    chosen = paper().decide(situation)
     assert chosen.case == "kickoff-pass-right"
     assert chosen.retrieval.case == "kickoff-pass-right" and chosen.retrieval.sim == 1.0
     assert chosen.retrieval.cost == 0.0 and chosen.retrieval.time_us > 0 and chosen.retrieval.cpu_us > 0
@@ -70,7 +75,7 @@ def test_the_coordinator_retrieves_the_authored_play_and_assigns_its_teammate() 
 
 
 def test_the_coordinator_keeps_its_play_between_retrievals() -> None:
-    q = Qcbr()
+    q = paper()
     situation, _ = coordinator_view("open-shot")
     first = q.decide(situation)
     later = q.decide(dataclasses.replace(situation, tick=situation.tick + 5))
@@ -89,7 +94,7 @@ def test_an_executor_runs_to_its_target_then_plays_the_ball_when_it_arrives() ->
     def executor(ball) -> Action:
         s = Situation(team="blue", robot=2, tick=4, playing=True, coordinator=1, teammates=[coordinator],
                       assignment=assignment, percepts=Percepts(ball=BallPercept(x_m=ball[0], y_m=ball[1])))
-        return Qcbr().decide(s).action
+        return paper().decide(s).action
 
     assert executor((2.0, 0.0)) == Action(action="walk_to", target="rf,f")
     assert executor((0.4, 0.1)) == Action(action="kick", target="goal")
@@ -99,7 +104,7 @@ def test_no_similar_case_falls_back_to_the_reactive_play() -> None:
     s = Situation(team="blue", robot=1, tick=0, playing=True, coordinator=1,
                   percepts=Percepts(ball=BallPercept(x_m=0.3, y_m=0.0),
                                     robots=[RobotPercept(x_m=1.0, y_m=0.2, team="red")] * 4))
-    chosen = Qcbr().decide(s)  # four opponents: no case has that shape
+    chosen = paper().decide(s)  # four opponents: no case has that shape
     assert chosen.retrieval.case == "reactive" and chosen.case == "reactive"
     assert chosen.action.action == "kick"
 
@@ -124,7 +129,7 @@ def test_qcbr_scores_in_the_simulator_against_an_absent_goalkeeper_and_replays_i
 
 
 def test_a_pass_waits_for_the_run_unless_an_opponent_closes_in_or_the_play_grows_old() -> None:
-    q = Qcbr()
+    q = paper()
     calm, _ = coordinator_view("kickoff-pass-right")  # defender 1.9 m from the ball
     assert q.decide(calm).action.action == "walk_to"
     soon = q.decide(dataclasses.replace(calm, tick=calm.tick + q.every_ticks))
@@ -133,7 +138,7 @@ def test_a_pass_waits_for_the_run_unless_an_opponent_closes_in_or_the_play_grows
     assert late.retrieval is not None  # a new retrieval of the same play keeps its clock
     assert late.action.action == "pass"
     pressed, _ = coordinator_view("defender-ahead-pass-wide")  # defender 0.8 m from the ball
-    chosen = Qcbr().decide(pressed)
+    chosen = paper().decide(pressed)
     assert chosen.case == "defender-ahead-pass-wide" and chosen.action.action == "pass"
     assert chosen.action.x_m is not None and chosen.action.y_m is not None
 
@@ -153,6 +158,6 @@ teammate_actions = []
 """)
     s = Situation(team="blue", robot=1, tick=0, playing=True, coordinator=1,
                   percepts=Percepts(ball=BallPercept(x_m=0.4, y_m=0.0)))
-    chosen = Qcbr(QcbrParams(situations=str(solo))).decide(s)
+    chosen = paper(situations=str(solo)).decide(s)
     assert (chosen.case, chosen.retrieval.sim) == ("solo-shot", 1.0)
     assert chosen.action == Action(action="kick", target="goal") and chosen.assignments == []

@@ -67,4 +67,4 @@ def test_a_bad_parameter_on_the_command_line_is_one_line_and_exit_code_2() -> No
                           "--strategy", "striker"], capture_output=True, text=True, timeout=60)
     assert run.returncode == 2
     assert run.stderr.strip().splitlines() == [
-        "error: strategy 'striker' is unknown: expected one of qcbr|metric|reactive|goalie|defender"]
+        "error: strategy 'striker' is unknown: expected one of qcbr|qcbr-paper|metric|reactive|goalie|defender"]

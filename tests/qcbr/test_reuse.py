@@ -16,7 +16,8 @@ from qcbr.benchmarks.composition import reuse_accuracy
 from qcbr.cases import Case
 from qcbr.cli import main
 from qcbr.errors import QcbrError
-from qcbr.reuse import REPRESENTATIVE_DISTANCE, ExecutorView, adapt, representative_point, reuse
+from qcbr.eopra import REPRESENTATIVE_DISTANCE, representative_polar as representative_point
+from qcbr.reuse import ExecutorView, adapt, reuse
 from qcbr.similarity import Assignment
 
 # Fig. 7 made concrete: the coordinator at the origin facing +x, the executor 3.5 m to its left

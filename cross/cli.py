@@ -2,7 +2,8 @@
 
 Subcommands: ``launch FILE [--set key=value ...] [--single-process]``, ``status [--json]``,
 ``echo KEYEXPR [--json] [--count N]``, ``schema``, ``bench transport [--json]``,
-``credentials make --team T [--team T ...] --out DIR``. Other packages
+``credentials make --team T [--team T ...] --out DIR``, ``doctor [--connect ENDPOINT]
+[--expect TEAM/ROBOT,...]``. Other packages
 add subcommands through the entry-point group ``cross.commands``: each entry point is a function
 ``register(subparsers)`` that adds a parser and sets its ``run(args) -> int`` default, e.g.::
 
@@ -23,7 +24,7 @@ from importlib.metadata import entry_points
 import msgspec
 import zenoh
 
-from cross import keys
+from cross import doctor, keys
 from cross.compose import ComposeError
 from cross.config import ConfigError, SessionConfig, add_session_flags, session_config
 from cross.messages import ALL, ENCODING, schema_of
@@ -54,6 +55,10 @@ def _echo(args: argparse.Namespace) -> int:
 
     observe.echo(session_config(args, _TOOL_SESSION), args.keyexpr, args.json, args.count)
     return 0
+
+
+def _doctor(args: argparse.Namespace) -> int:
+    return doctor.run(args, session_config(args, _TOOL_SESSION))
 
 
 def _schema(args: argparse.Namespace) -> int:
@@ -109,6 +114,11 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--count", type=int, help="stop after N messages")
     add_session_flags(p)
     p.set_defaults(run=_echo)
+
+    p = sub.add_parser("doctor", help="check the hub, the live robots and roles, and the clocks, from this host")
+    doctor.add_arguments(p)
+    add_session_flags(p)
+    p.set_defaults(run=_doctor)
 
     p = sub.add_parser("schema", help="print the JSON Schema of every message")
     p.set_defaults(run=_schema)

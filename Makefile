@@ -5,7 +5,7 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
 
-.PHONY: install run test bench faults clean
+.PHONY: install test-tools run test bench faults clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -14,6 +14,13 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 install: $(STAMP)
+
+# systemd-analyze, which the test of the systemd units runs: installed with apt-get where it is
+# missing and make runs as root; elsewhere that test skips, saying why.
+test-tools:
+	@command -v systemd-analyze >/dev/null || [ "$$(id -u)" != 0 ] || ! command -v apt-get >/dev/null || \
+		{ apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends systemd; } \
+		>/dev/null 2>&1 || true
 
 # The default experiment: both scenarios x qcbr, metric, reactive x 4 paired trials on the
 # distributed stack (a few minutes); the table is printed and results/default/ keeps the rest.
@@ -24,7 +31,7 @@ run: install
 # manager's restarts, a killed experiment, the network namespaces, the fault suite) alone, so that the other tests'
 # load cannot make them miss their deadlines.
 SERIAL_TESTS := tests/cross/test_cross_manager.py tests/experiment/test_experiment_run.py tests/netns tests/faults
-test: install
+test: install test-tools
 	$(PY) -m pytest -n 2 --dist loadgroup $(addprefix --ignore=,$(SERIAL_TESTS))
 	$(PY) -m pytest $(SERIAL_TESTS)
 

@@ -1,18 +1,23 @@
 # Per-robot containers: the same deployment as the network-namespace tests (tests/netns,
 # tests/faults), one container per host on a private team network, explicit endpoints, no
-# multicast. Documentation of the layout, not run in CI (no container engine there).
+# multicast. Documentation of the layout, not run in CI (no container engine there); the tests
+# check that its services launch compose files that load and agree (tests/deploy).
 #
-#   cross credentials make --team blue --out ./credentials     # once, outside the repository
-#   docker compose -f compose/docker-compose.yml up
+#   cross credentials make --team blue --out ~/qcbr-credentials     # once, outside the repository
+#   CROSS_CREDENTIALS=~/qcbr-credentials docker compose -f compose/docker-compose.yml up --build
 #
-# Every service runs the project's image (any Python 3.11 image with `pip install .` of this
-# repository); the credentials folder is mounted read-only. The simulator host is the team hub.
+# Every service runs the project's image, built from the Dockerfile at the top of the repository.
+# The credentials folder is mounted read-only; its files are 0600, so they must belong to the
+# image's user, uid 1000 (make them as that user, or chown them). The simulator host is the team hub.
 
 x-stack: &stack
   image: cross-qcbr:latest
+  build:
+    context: ..
+    dockerfile: Dockerfile
   working_dir: /app
   volumes:
-    - ./credentials:/etc/qcbr/credentials:ro
+    - ${CROSS_CREDENTIALS:?the credentials folder, made by cross credentials make}:/etc/qcbr/credentials:ro
   networks: [team]
   restart: "no"
 

@@ -203,7 +203,7 @@ _SECTIONS = ("zenoh", "run", "params", "process", "robots")
 _ARRAY_NAME = {"process": "name", "robots": "team"}
 
 
-def _value(text: str) -> Any:
+def toml_value(text: str) -> Any:
     """A TOML value (``5``, ``true``, ``"x"``, ``[1, 2]``), or the text itself when it is not one."""
     try:
         return tomllib.loads(f"v = {text}")["v"]
@@ -224,7 +224,7 @@ def apply_set(doc: dict[str, Any], item: str) -> None:
     key, sep, text = item.partition("=")
     if not sep:
         raise ComposeError(f"--set {item!r}: expected KEY=VALUE with a dotted KEY")
-    value = _value(text.strip())
+    value = toml_value(text.strip())
     for target, rest in _targets(doc, _path(doc, key, f"--set {item!r}"), item):
         target[rest] = value
 

@@ -42,12 +42,15 @@ def make_run_folder(compose: Compose) -> Path:
     """A fresh folder for this launch's logs."""
     stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
     base = Path(compose.run.folder) / f"{compose.run.name}-{stamp}"
+    base.parent.mkdir(parents=True, exist_ok=True)
     folder, n = base, 1
-    while folder.exists():
-        n += 1
-        folder = base.with_name(f"{base.name}-{n}")
-    folder.mkdir(parents=True)
-    return folder
+    while True:  # launches of one second (an experiment's --jobs) take the next free name
+        try:
+            folder.mkdir()
+            return folder
+        except FileExistsError:
+            n += 1
+            folder = base.with_name(f"{base.name}-{n}")
 
 
 def _log_to(folder: Path) -> None:

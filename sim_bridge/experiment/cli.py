@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Sequence
 
 
-STRATEGIES = ("qcbr", "metric", "reactive")
+STRATEGIES = ("qcbr", "qcbr-paper", "metric", "reactive")
 DEFAULT_COMPOSE = Path("compose/match.toml")
 
 
@@ -50,7 +50,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scenarios", type=_list(str, "scenario names or files"), default=["midfield", "wing"],
                    help="comma-separated (default midfield,wing)")
     p.add_argument("--strategies", type=_list(str, "strategies"), default=list(STRATEGIES),
-                   help="comma-separated, of qcbr,metric,reactive (default all three)")
+                   help="comma-separated, of qcbr,qcbr-paper,metric,reactive (default all four); NAME:KEY=VALUE[:...] "
+                        "sets a strategy parameter, e.g. qcbr:frame=body for an ablation cell")
     p.add_argument("--vision-noise", type=_list(float, "numbers"), default=[1.0],
                    help="comma-separated vision noise scales, e.g. 0.5,1,2 (default 1)")
     p.add_argument("--casebase-size", type=_list(int, "whole numbers"), default=[0],
@@ -70,7 +71,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def register(subparsers) -> None:
     """The ``cross.commands`` entry point: adds ``cross experiment``."""
-    p = subparsers.add_parser("experiment", help="compare qcbr, metric and reactive on the full stack")
+    p = subparsers.add_parser("experiment", help="compare qcbr, qcbr-paper, metric and reactive on the full stack")
     add_arguments(p)
     p.set_defaults(run=run)
 
@@ -83,9 +84,8 @@ def plan_of(args: argparse.Namespace):
     from sim_bridge.experiment.run import Plan
     from sim_bridge.scenario import load_scenario
 
-    unknown = [s for s in args.strategies if s not in STRATEGIES]
-    if unknown:
-        raise ConfigError(f"--strategies: unknown {', '.join(unknown)}; expected some of {','.join(STRATEGIES)}")
+    for spec in args.strategies:
+        _check_strategy(spec)
     if any(n < 0 for n in args.vision_noise):
         raise ConfigError(f"--vision-noise: expected numbers >= 0, got {args.vision_noise}")
     if any(n < 0 for n in args.casebase_size):
@@ -106,6 +106,24 @@ def plan_of(args: argparse.Namespace):
                 vision_noises=list(dict.fromkeys(args.vision_noise)),
                 casebase_sizes=list(dict.fromkeys(args.casebase_size)), single_process=args.single_process,
                 jobs=args.jobs)
+
+
+def _check_strategy(spec: str) -> None:
+    """ConfigError unless ``spec`` names a strategy of :data:`STRATEGIES` with valid parameters."""
+    from cross.config import ConfigError
+    from processes.decision import make_strategy
+    from sim_bridge.experiment.run import parse_strategy
+
+    try:
+        name, params = parse_strategy(spec)
+    except ValueError as exc:
+        raise ConfigError(f"--strategies: {exc}") from None
+    if name not in STRATEGIES:
+        raise ConfigError(f"--strategies: unknown {name}; expected some of {','.join(STRATEGIES)}")
+    try:
+        make_strategy(name, params)
+    except ConfigError as exc:
+        raise ConfigError(f"--strategies {spec}: {exc}") from None
 
 
 def _commit() -> str:
@@ -176,6 +194,6 @@ def run(args: argparse.Namespace) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     top = argparse.ArgumentParser(prog="python -m sim_bridge.experiment",
-                                  description="Compare qcbr, metric and reactive on the full stack.")
+                                  description="Compare qcbr, qcbr-paper, metric and reactive on the full stack.")
     add_arguments(top)
     return run(top.parse_args(argv))

@@ -1,14 +1,21 @@
 """The experiment report: per scenario and strategy, goal rate with its 95 % Wilson interval,
 outcome counts, censored median time to goal, retrieval time per decision and the
-metric-to-qualitative retrieval speed ratio; paired comparisons of the strategies on the same
-trials (exact McNemar), the noise study and the case-base-size study when the grid has them;
-written as ``report.md`` and ``report.json`` and printed as tables."""
+metric-to-qualitative retrieval speed ratio; the same pooled over the training scenes and over
+the test scenes (a scenario's ``group``), which are never used to tune anything; paired
+comparisons of the strategies on the same trials (exact McNemar), per scenario and per group;
+which cases each strategy retrieved and adopted, and the goal rate of the trials that adopted
+each; the noise study and the case-base-size study when the grid has them; written as
+``report.md`` and ``report.json`` and printed as tables.
+
+Pairs: every two of ``qcbr``, ``qcbr-paper``, ``metric`` and ``reactive``, and each variant
+(``NAME:KEY=VALUE``, an ablation cell) against its strategy ``NAME``."""
 
 from __future__ import annotations
 
 import json
 import math
 from collections import defaultdict
+from functools import lru_cache
 from pathlib import Path
 from typing import Iterable
 
@@ -16,15 +23,56 @@ from sim_bridge.experiment.results import TrialRecord
 from sim_bridge.experiment.stats import censored_median, mcnemar_exact, quantile, wilson_interval
 
 OUTCOMES = ("goal", "out", "blocked", "timeout", "aborted")
-PAIRS = (("qcbr", "metric"), ("qcbr", "reactive"), ("metric", "reactive"))
+STRATEGIES = ("qcbr", "qcbr-paper", "metric", "reactive")
+
+
+def pairs_of(strategies: Iterable[str]) -> list[tuple[str, str]]:
+    """The pairs compared among ``strategies`` (see the module docstring), in a fixed order."""
+    present = set(strategies)
+    base = [s for s in STRATEGIES if s in present]
+    out = [(a, b) for i, a in enumerate(base) for b in base[i + 1:]]
+    return out + [(v, v.split(":")[0]) for v in sorted(present - set(STRATEGIES)) if v.split(":")[0] in present]
+
+
+@lru_cache(maxsize=None)
+def group_of(scenario: str) -> str:
+    """The scenario's group, ``training`` or ``test`` (a scenario that no longer loads: ``test``)."""
+    from sim_bridge.scenario import ScenarioError, load_scenario
+
+    try:
+        return load_scenario(scenario).group
+    except ScenarioError:
+        return "test"
 
 
 def summarise(records: Iterable[TrialRecord]) -> dict:
-    """The report as plain data: ``rows`` per (scenario, strategy, vision_noise, casebase_size)
-    and ``speed_ratio`` per scenario (metric median retrieval time / qcbr median)."""
+    """The report as plain data: ``rows`` per (scenario, strategy, vision_noise, casebase_size),
+    ``groups`` the same pooled per scenario group, ``speed_ratio`` per scenario (metric median
+    retrieval time / qcbr median), ``paired`` and ``paired_groups``, and ``case_usage``."""
+    records = list(records)
+    rows = _rows(records, lambda r: r.scenario)
+    for row in rows:
+        row["group"] = group_of(row["scenario"])
+    ratios = {}
+    for row in rows:
+        if row["strategy"] != "qcbr" or not row["retrieval_us_median"]:
+            continue
+        twin = next((m for m in rows if m["strategy"] == "metric"
+                     and (m["scenario"], m["vision_noise"], m["casebase_size"])
+                     == (row["scenario"], row["vision_noise"], row["casebase_size"])), None)
+        if twin and twin["retrieval_us_median"]:
+            key = f'{row["scenario"]}@noise={row["vision_noise"]:g},cases={row["casebase_size"]}'
+            ratios[key] = twin["retrieval_us_median"] / row["retrieval_us_median"]
+    groups = [dict(row, group=row.pop("scenario")) for row in _rows(records, lambda r: group_of(r.scenario))]
+    return {"rows": rows, "groups": groups, "speed_ratio": ratios, "paired": paired(records),
+            "paired_groups": paired(records, lambda r: group_of(r.scenario)), "case_usage": case_usage(records)}
+
+
+def _rows(records: list[TrialRecord], place) -> list[dict]:
+    """One row per (``place(record)``, strategy, vision noise, case-base size)."""
     groups: dict[tuple, list[TrialRecord]] = defaultdict(list)
     for r in records:
-        groups[(r.scenario, r.strategy, r.vision_noise, r.casebase_size)].append(r)
+        groups[(place(r), r.strategy, r.vision_noise, r.casebase_size)].append(r)
     rows = []
     for (scenario, strategy, noise, size), recs in sorted(groups.items()):
         counted = [r for r in recs if r.outcome != "aborted"]
@@ -53,17 +101,29 @@ def summarise(records: Iterable[TrialRecord]) -> dict:
             "single_process": _mode(recs),
             "deadline_misses": sum(r.deadline_misses for r in counted),
         })
-    ratios = {}
-    for row in rows:
-        if row["strategy"] != "qcbr" or not row["retrieval_us_median"]:
+    return rows
+
+
+def case_usage(records: Iterable[TrialRecord]) -> list[dict]:
+    """Per scenario, strategy, noise, case-base size and case: how often it was retrieved and
+    adopted, in how many trials it was adopted, and how many of those trials ended in a goal."""
+    usage: dict[tuple, dict] = {}
+    for r in records:
+        if r.outcome == "aborted":
             continue
-        twin = next((m for m in rows if m["strategy"] == "metric"
-                     and (m["scenario"], m["vision_noise"], m["casebase_size"])
-                     == (row["scenario"], row["vision_noise"], row["casebase_size"])), None)
-        if twin and twin["retrieval_us_median"]:
-            key = f'{row["scenario"]}@noise={row["vision_noise"]:g},cases={row["casebase_size"]}'
-            ratios[key] = twin["retrieval_us_median"] / row["retrieval_us_median"]
-    return {"rows": rows, "speed_ratio": ratios, "paired": paired(records)}
+        adopted_here = set()
+        for x in r.retrievals:
+            entry = usage.setdefault((r.scenario, r.strategy, r.vision_noise, r.casebase_size, x.case),
+                                     {"retrieved": 0, "adopted": 0, "trials_adopted": 0, "goals": 0})
+            entry["retrieved"] += 1
+            entry["adopted"] += x.adopted
+            if x.adopted and x.case not in adopted_here:
+                adopted_here.add(x.case)
+                entry["trials_adopted"] += 1
+                entry["goals"] += r.outcome == "goal"
+    return [{"scenario": k[0], "strategy": k[1], "vision_noise": k[2], "casebase_size": k[3], "case": k[4], **v,
+             "goal_rate_adopted": v["goals"] / v["trials_adopted"] if v["trials_adopted"] else None}
+            for k, v in sorted(usage.items(), key=lambda kv: (kv[0][:4], -kv[1]["adopted"], -kv[1]["retrieved"], kv[0][4]))]
 
 
 def _mode(recs: list[TrialRecord]) -> bool | str:
@@ -71,30 +131,34 @@ def _mode(recs: list[TrialRecord]) -> bool | str:
     return modes.pop() if len(modes) == 1 else "mixed"
 
 
-def paired(records: Iterable[TrialRecord]) -> list[dict]:
-    """For each pair of strategies and each (scenario, noise, case-base size), the trials both
-    played (same seed and trial number: the same start and noise draws), how many each alone
-    scored, and the exact McNemar p-value of the difference."""
+def paired(records: Iterable[TrialRecord], place=lambda r: r.scenario) -> list[dict]:
+    """For each pair of strategies (:func:`pairs_of`) and each (``place``, noise, case-base size),
+    the trials both played (same scenario, seed and trial number: the same start and noise
+    draws), how many each alone scored, and the exact McNemar p-value of the difference.
+    ``place`` is the scenario, or its group to pool the scenarios of a group."""
     goal: dict[tuple, dict[str, bool]] = defaultdict(dict)
+    where: dict[str, str] = {}
     for r in records:
         if r.outcome != "aborted":
             goal[(r.scenario, r.vision_noise, r.casebase_size, r.seed, r.trial)][r.strategy] = r.outcome == "goal"
+            where[r.scenario] = place(r)
     # The reactive agent runs at the smallest case-base size only; it pairs with every size.
     smallest = {}
     for (scenario, noise, size, _, _), by in goal.items():
         if "reactive" in by:
             smallest[(scenario, noise)] = min(size, smallest.get((scenario, noise), size))
     out = []
-    cells = sorted({k[:3] for k in goal})
-    for scenario, noise, size in cells:
-        for first, second in PAIRS:
+    cells = sorted({(where[k[0]], k[1], k[2]) for k in goal})
+    for spot, noise, size in cells:
+        present = {s for k, by in goal.items() if (where[k[0]], k[1]) == (spot, noise) for s in by}
+        for first, second in pairs_of(present):
             both = only_first = only_second = pairs = 0
             for (sc, ns, sz, seed, trial), by in goal.items():
-                if (sc, ns, sz) != (scenario, noise, size) or first not in by:
+                if (where[sc], ns, sz) != (spot, noise, size) or first not in by:
                     continue
                 other = by.get(second)
-                if other is None and second == "reactive" and (scenario, noise) in smallest:
-                    other = goal.get((sc, ns, smallest[(scenario, noise)], seed, trial), {}).get(second)
+                if other is None and second == "reactive" and (sc, noise) in smallest:
+                    other = goal.get((sc, ns, smallest[(sc, noise)], seed, trial), {}).get(second)
                 if other is None:
                     continue
                 pairs += 1
@@ -102,7 +166,7 @@ def paired(records: Iterable[TrialRecord]) -> list[dict]:
                 only_first += by[first] and not other
                 only_second += other and not by[first]
             if pairs:
-                out.append({"scenario": scenario, "vision_noise": noise, "casebase_size": size,
+                out.append({"scenario": spot, "vision_noise": noise, "casebase_size": size,
                             "first": first, "second": second, "pairs": pairs, "both_scored": both,
                             "only_first_scored": only_first, "only_second_scored": only_second,
                             "p_value": mcnemar_exact(only_first, only_second)})
@@ -137,12 +201,18 @@ def tables(summary: dict) -> list[tuple[str, list[str], list[list[str]]]]:
             ["scenario", "strategy", "noise", "cases", "processes", "trials", "goal rate [95% CI]",
              "goal/out/blocked/timeout", "t goal median s", "retrieval µs median / p95", "retrievals"],
             main)]
-    if summary["paired"]:
-        out.append(("Paired on the same trials (exact McNemar)",
-                    ["scenario", "noise", "cases", "pair", "trials", "both scored", "only first", "only second", "p"],
-                    [[p["scenario"], f'{p["vision_noise"]:g}', str(p["casebase_size"]), f'{p["first"]} vs {p["second"]}',
-                      str(p["pairs"]), str(p["both_scored"]), str(p["only_first_scored"]),
-                      str(p["only_second_scored"]), f'{p["p_value"]:.3f}'] for p in summary["paired"]]))
+    if summary.get("groups"):
+        out.append(("Pooled per group of scenes (test scenes are never used to tune)",
+                    ["group", "strategy", "noise", "cases", "trials", "goal rate [95% CI]", "goal/out/blocked/timeout"],
+                    [[g["group"], g["strategy"], f'{g["vision_noise"]:g}', str(g["casebase_size"]), str(g["trials"]),
+                      _rate(g), "/".join(str(g["outcomes"][o]) for o in OUTCOMES[:4])] for g in summary["groups"]]))
+    for key, title, place in (("paired", "Paired on the same trials (exact McNemar)", "scenario"),
+                              ("paired_groups", "Paired on the same trials, pooled per group (exact McNemar)", "group")):
+        if summary.get(key):
+            out.append((title, [place, "noise", "cases", "pair", "trials", "both scored", "only first", "only second", "p"],
+                        [[p["scenario"], f'{p["vision_noise"]:g}', str(p["casebase_size"]), f'{p["first"]} vs {p["second"]}',
+                          str(p["pairs"]), str(p["both_scored"]), str(p["only_first_scored"]),
+                          str(p["only_second_scored"]), f'{p["p_value"]:.3f}'] for p in summary[key]]))
     noises = sorted({r["vision_noise"] for r in rows})
     if len(noises) > 1:
         lines = []
@@ -163,7 +233,26 @@ def tables(summary: dict) -> list[tuple[str, list[str], list[list[str]]]]:
                 _fmt(at[n]["retrieval_us_median"], ".0f") if n in at else "–" for n in sizes])
         out.append(("Retrieval µs (median) against case-base size", ["scenario", "strategy", "noise"]
                     + [f"{n} cases" for n in sizes], lines))
+    if summary.get("case_usage"):
+        out.append(("Case usage: the cases adopted most, per scenario and strategy", [
+            "scenario", "strategy", "noise", "cases", "case", "retrieved", "adopted", "trials adopting",
+            "goal rate of those"], [
+            [u["scenario"], u["strategy"], f'{u["vision_noise"]:g}', str(u["casebase_size"]), u["case"],
+             str(u["retrieved"]), str(u["adopted"]), str(u["trials_adopted"]), _fmt(u["goal_rate_adopted"], ".2f")]
+            for u in _most_adopted(summary["case_usage"])]))
     return out
+
+
+def _most_adopted(usage: list[dict], per_cell: int = 5) -> list[dict]:
+    """The first ``per_cell`` entries of each cell (the list is sorted by adoptions within a cell)."""
+    counts: dict[tuple, int] = defaultdict(int)
+    kept = []
+    for u in usage:
+        cell = (u["scenario"], u["strategy"], u["vision_noise"], u["casebase_size"])
+        counts[cell] += 1
+        if counts[cell] <= per_cell:
+            kept.append(u)
+    return kept
 
 
 def markdown(summary: dict) -> str:

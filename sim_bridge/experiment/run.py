@@ -42,7 +42,23 @@ from sim_bridge.experiment.casebase import shipped_size, write_situations
 from sim_bridge.experiment.results import TrialLog, TrialRecord, trial_key
 from sim_bridge.experiment.retrievals import RetrievalLedger
 
-CASE_STRATEGIES = ("qcbr", "metric")
+CASE_STRATEGIES = ("qcbr", "qcbr-paper", "metric")
+
+
+def parse_strategy(spec: str) -> tuple[str, dict]:
+    """A strategy cell's name and its parameters: ``qcbr:frame=body:commit=false`` is ``qcbr``
+    with ``frame = "body"`` and ``commit = false`` (values read as TOML where they parse, else
+    as text, like ``cross launch --set``), so an ablation is one more name in ``--strategies``."""
+    from cross.compose import toml_value
+
+    name, *settings = spec.split(":")
+    params = {}
+    for item in settings:
+        key, sep, value = item.partition("=")
+        if not (sep and key):
+            raise ValueError(f"{spec!r}: expected NAME:KEY=VALUE[:KEY=VALUE...], got {item!r}")
+        params[key] = toml_value(value)
+    return name, params
 # A result line waits this long for the retrievals of its last ticks still in flight over zenoh.
 SETTLE_S = 0.5
 STOP_WAIT_S = 20.0  # a stopped launch gets this long to leave cleanly before it is killed
@@ -93,9 +109,10 @@ def cells(plan: Plan) -> list[Cell]:
     out = []
     for scenario, noise, (i, (size, path)), strategy in product(
             plan.scenarios, plan.vision_noises, enumerate(bases), plan.strategies):
-        if strategy not in CASE_STRATEGIES and i > 0:
+        case_based = parse_strategy(strategy)[0] in CASE_STRATEGIES
+        if not case_based and i > 0:
             continue
-        out.append(Cell(scenario, strategy, noise, size, path if strategy in CASE_STRATEGIES else None))
+        out.append(Cell(scenario, strategy, noise, size, path if case_based else None))
     return out
 
 
@@ -118,10 +135,12 @@ def launch_command(plan: Plan, cell: Cell, trials: range, hub_port: int, runner_
     sets = [
         f"sim.scenario={cell.scenario}", f"sim.seed={plan.seed}", f"sim.first_trial={trials.start}",
         f"trials={len(trials)}", f"sim.vision_noise={cell.vision_noise!r}",
-        f"blue.strategy={cell.strategy}",
         f'zenoh.listen=["tcp/127.0.0.1:{hub_port}"]', f'zenoh.connect=["{runner_endpoint}"]',
         f"run.folder={json.dumps(str(plan.out / 'runs'))}",
     ]
+    name, params = parse_strategy(cell.strategy)
+    sets.append(f"blue.strategy={name}")
+    sets += [f"blue.strategy_params.{key}={json.dumps(value)}" for key, value in params.items()]
     if cell.situations is not None:
         sets.append(f"blue.strategy_params.situations={json.dumps(str(cell.situations))}")
     if record_dir is not None:

@@ -133,3 +133,11 @@ def test_forwarded_results_are_key_value_text_unless_json_is_asked():
     lines.write('{"trial": 0, "outcome": "goal"}\n')
     lines.write("not json\n")
     assert out.getvalue() == "trial=0 outcome=goal\nnot json\n"
+
+
+def test_launches_of_the_same_second_get_run_folders_of_their_own(tmp_path):
+    from cross.manager import make_run_folder
+
+    match = compose.load(Path("compose/match.toml"), [f"run.folder={json.dumps(str(tmp_path / 'runs'))}"])
+    folders = [make_run_folder(match) for _ in range(3)]  # well within one second
+    assert len(set(folders)) == 3 and all(f.is_dir() for f in folders)

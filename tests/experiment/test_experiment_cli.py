@@ -19,6 +19,8 @@ def run(*args: str, cwd=None) -> subprocess.CompletedProcess:
 
 @pytest.mark.parametrize("args, says", [
     (["--strategies", "qcbr,random"], "--strategies: unknown random"),
+    (["--strategies", "qcbr:frame=sideways"], "--strategies qcbr:frame=sideways: strategy 'qcbr' parameters: Invalid enum value 'sideways'"),
+    (["--strategies", "metric:frame"], "--strategies: 'metric:frame': expected NAME:KEY=VALUE"),
     (["--scenarios", "nowhere"], "nowhere"),
     (["--vision-noise", "-1"], "--vision-noise: expected numbers >= 0"),
     (["--compose", "missing.toml"], "--compose missing.toml: no such file"),

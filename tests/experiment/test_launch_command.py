@@ -50,3 +50,13 @@ def test_only_missing_trials_are_launched_in_contiguous_runs(tmp_path):
         log.append(TrialRecord(scenario="midfield", strategy="qcbr", seed=1, trial=t, outcome="goal",
                                t_outcome_s=3.0, casebase_size=cell.casebase_size))
     assert missing_runs(log, cell, plan) == [range(2, 4), range(5, 7)]
+
+
+def test_a_variant_cell_launches_its_strategy_with_the_parameters_it_names(tmp_path):
+    plan = Plan(compose=MATCH, out=tmp_path, scenarios=["wing"], strategies=["qcbr:frame=body:commit=false"], trials=2)
+    (cell,) = [c for c in cells(plan)]
+    assert cell.strategy == "qcbr:frame=body:commit=false" and cell.casebase_size == 56
+    (blue,) = [r for r in resolved(launch_command(plan, cell, range(0, 2), 17001, "tcp/127.0.0.1:17002", None)).robots
+               if r.team == "blue"]
+    assert blue.params["strategy"] == "qcbr"
+    assert blue.params["strategy_params"] == {"frame": "body", "commit": False}

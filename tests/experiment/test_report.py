@@ -2,6 +2,8 @@
 
 import json
 
+import msgspec
+
 import pytest
 
 from sim_bridge.experiment.report import markdown, summarise, write
@@ -70,3 +72,39 @@ def test_a_blocked_trial_never_scores_in_the_time_to_goal():
     assert summarise(records)["rows"][0]["time_to_goal_median_s"] is None
     records += [rec("qcbr", i, True) for i in (4, 5)]  # three of six score by 12 s
     assert summarise(records)["rows"][0]["time_to_goal_median_s"] == 12.0
+
+
+def test_pairs_are_the_four_strategies_and_each_variant_against_its_own():
+    from sim_bridge.experiment.report import pairs_of
+
+    assert pairs_of(["reactive", "qcbr", "metric"]) == [("qcbr", "metric"), ("qcbr", "reactive"), ("metric", "reactive")]
+    got = pairs_of(["qcbr", "qcbr-paper", "qcbr:frame=body", "metric:commit=false", "metric"])
+    assert got == [("qcbr", "qcbr-paper"), ("qcbr", "metric"), ("qcbr-paper", "metric"),
+                   ("metric:commit=false", "metric"), ("qcbr:frame=body", "qcbr")]
+
+
+def test_training_and_test_scenes_are_pooled_apart():
+    def at(scenario, strategy, trial, goal):
+        return msgspec.structs.replace(rec(strategy, trial, goal), scenario=scenario)
+
+    records = [at("midfield", "qcbr", 0, True), at("wing", "qcbr", 0, True),
+               at("own-half", "qcbr", 0, False), at("right-byline", "qcbr", 0, False),
+               at("own-half", "metric", 0, True), at("right-byline", "metric", 0, False)]
+    s = summarise(records)
+    groups = {(g["group"], g["strategy"]): (g["goals"], g["trials"]) for g in s["groups"]}
+    assert groups == {("training", "qcbr"): (2, 2), ("test", "qcbr"): (0, 2), ("test", "metric"): (1, 2)}
+    (pooled,) = [p for p in s["paired_groups"] if p["scenario"] == "test"]
+    assert (pooled["first"], pooled["pairs"], pooled["only_second_scored"]) == ("qcbr", 2, 1)
+    assert {r["scenario"]: r["group"] for r in s["rows"]}["midfield"] == "training"
+
+
+def test_case_usage_counts_adoptions_and_the_goal_rate_of_the_trials_that_adopted():
+    def trial(n, goal, cases):
+        return msgspec.structs.replace(rec("qcbr", n, goal), retrievals=[
+            Retrieval(time_us=50.0, case=c, adopted=a) for c, a in cases])
+
+    usage = summarise([trial(0, True, [("a", True), ("a", False), ("b", True)]),
+                       trial(1, False, [("a", True), ("a", True)])])["case_usage"]
+    by = {u["case"]: (u["retrieved"], u["adopted"], u["trials_adopted"], u["goal_rate_adopted"]) for u in usage}
+    assert by == {"a": (4, 3, 2, 0.5), "b": (1, 1, 1, 1.0)}
+    assert [u["case"] for u in usage] == ["a", "b"]  # most adopted first

@@ -1,4 +1,4 @@
-"""The key-expression contract (DESIGN.md §3) as functions, so no key is spelled by hand.
+"""The key-expression contract (docs/design.md §3) as functions, so no key is spelled by hand.
 
 - data: ``cross/<team>/<robot>/<role>/<topic>``, named by the publisher's own role;
 - simulator: ``cross/sim/clock``, ``cross/sim/<team>/<robot>/<sensor>``, ``cross/sim/referee``,

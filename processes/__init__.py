@@ -1,4 +1,4 @@
-"""The six roles of one robot (DESIGN.md §2), each a pure step wrapped by the ``cross`` node shell.
+"""The six roles of one robot (docs/design.md §2), each a pure step wrapped by the ``cross`` node shell.
 
 =================  ==========================================================================
 ``vision``         camera detections -> ``Percepts`` (Kalman-filtered ball, robots, goalposts in

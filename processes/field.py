@@ -1,4 +1,4 @@
-"""The field the roles play on, and the frame conversions they share (DESIGN.md §7).
+"""The field the roles play on, and the frame conversions they share (docs/design.md §7).
 
 Field frame: origin at the centre spot, +x towards the goal the blue team attacks, +y to its
 left. A *pose* is ``(x, y, theta)`` in the field frame; *robot frame* points are relative to it.

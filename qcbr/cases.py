@@ -1,4 +1,4 @@
-"""Cases and case bases of Q-CBR (PAPER.md §2): the data, validated by msgspec at the edge.
+"""Cases and case bases of Q-CBR (docs/method.md §2): the data, validated by msgspec at the edge.
 
 A :class:`Case` is a problem (qualitative positions seen by the coordinator) and a solution (one
 action list for the coordinator and one per teammate, in the order of ``problem.teammates``), plus

@@ -3,7 +3,7 @@
 Nodes are :data:`qcbr.eopra.LABELS`. Edges join labels of the same distance class in adjacent
 regions on the ring f-lf-l-lb-b-rb-r-rf-f, labels of the same region in adjacent distance classes,
 and ``eq`` with each ``*,vc``. The distance of two labels is the length of the shortest path,
-computed once by breadth-first search (PAPER.md §2).
+computed once by breadth-first search (docs/method.md §2).
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""OPRA_m composition: which relations A∠C are possible given A∠B and B∠C (PAPER.md §3).
+"""OPRA_m composition: which relations A∠C are possible given A∠B and B∠C (docs/method.md §3).
 
 Notation (SparQ/GQR): ``i_j`` means B lies in sector i of A and A in sector j of B; ``s_k`` means A
 and B share a position and B's heading lies in sector k of A's. For ``A i_j B`` and ``B k_l C``

@@ -1,7 +1,7 @@
 """EOPRA_m qualitative relations: directions (OPRA_m sectors), regions, elevated-point distances.
 
 An *oriented point* is ``(x, y, theta)``; a plain point is ``(x, y)``. Angles are radians,
-counter-clockwise positive, so positive bearings are to the left of the heading (PAPER.md §1).
+counter-clockwise positive, so positive bearings are to the left of the heading (docs/method.md §1).
 
 - A *sector* of OPRA_m is one of ``4m`` numbers counted counter-clockwise from the heading: even
   sector ``2k`` is the ray at exactly ``k * pi / (2m)``, odd sector ``2k+1`` the open wedge after it.
@@ -32,7 +32,7 @@ LABELS: tuple[str, ...] = (EQ,) + tuple(f"{r},{d}" for r in REGIONS for d in DIS
 LABEL_INDEX: dict[str, int] = {name: i for i, name in enumerate(LABELS)}
 
 # Ratios of the elevated-point ring boundaries to delta for n = 6: ep * delta / n for even ep <= n,
-# n * delta / (2n - ep) beyond (PAPER.md §1).
+# n * delta / (2n - ep) beyond (docs/method.md §1).
 _N = 6
 DISTANCE_BOUNDARY_RATIOS: tuple[float, ...] = tuple(
     ep / _N if ep <= _N else _N / (2 * _N - ep) for ep in range(2, 2 * _N, 2)

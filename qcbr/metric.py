@@ -1,4 +1,4 @@
-"""The metric CBR baseline of Ros et al. (Artificial Intelligence 173, 2009), as PAPER.md §5 states it.
+"""The metric CBR baseline of Ros et al. (Artificial Intelligence 173, 2009), as docs/method.md §5 states it.
 
 Use::
 
@@ -22,7 +22,7 @@ from the case's ball to the scene's ball:
 Applicable cases are ranked by cost ascending, ball similarity descending, then case-base order;
 none gives the reactive case. Constants chosen here ([ours] where the paper does not say):
 
-- :data:`COST_THRESHOLD_M` = 1.5 m, the value PAPER.md recalls, applied to the summed cost.
+- :data:`COST_THRESHOLD_M` = 1.5 m, the value docs/method.md recalls, applied to the summed cost.
 - :data:`CLEARANCE_M` = 0.25 m: a robot's radius (0.13 m in the original simulator) plus the
   ball's (0.07-0.09 m) and a few centimetres of margin.
 

@@ -1,4 +1,4 @@
-"""Qualitative case retrieval, Algorithm 1 of PAPER.md §2, vectorised over a packed case base.
+"""Qualitative case retrieval, Algorithm 1 of docs/method.md §2, vectorised over a packed case base.
 
 Use::
 

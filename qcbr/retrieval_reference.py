@@ -13,7 +13,7 @@ from qcbr.similarity import check_matching, score
 
 def retrieve_reference(casebase: CaseBase, problem: Problem, threshold: float = DEFAULT_THRESHOLD,
                        matching: str = "best", top: int = DEFAULT_TOP) -> Retrieval:
-    """Algorithm 1 (PAPER.md §2) with the ranking of :class:`qcbr.retrieval.Retrieval`."""
+    """Algorithm 1 (docs/method.md §2) with the ranking of :class:`qcbr.retrieval.Retrieval`."""
     check_threshold(threshold)
     check_matching(matching)
     check_top(top)

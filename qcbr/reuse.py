@@ -1,4 +1,4 @@
-"""The Q-CBR reuse step (PAPER.md §4): each executor's target in its own frame, and its actions.
+"""The Q-CBR reuse step (docs/method.md §4): each executor's target in its own frame, and its actions.
 
 Three agents: the coordinator (B, which retrieved the case), an executor (A, a teammate in the
 solution) and R_ret (C, the virtual robot where the case puts that executor, a label seen by the

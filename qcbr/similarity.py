@@ -1,4 +1,4 @@
-"""DistQ, SimQ and CostQ of one case against a problem, with the matching of objects (PAPER.md §2).
+"""DistQ, SimQ and CostQ of one case against a problem, with the matching of objects (docs/method.md §2).
 
 - DistQ = sum of CND distances over the teammates, the ball and the opponents.
 - SimQ = (CND_MAX_DIST * n - DistQ) / (CND_MAX_DIST * n), with n = teammates + 1 + opponents.

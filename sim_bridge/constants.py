@@ -1,6 +1,6 @@
 """Every physical and sensor constant of the simulator, with its unit and where it comes from.
 
-"Original" is the RoboFEI Humanoid Soccer Simulator of the paper (PAPER.md §7); "KidSize" is the
+"Original" is the RoboFEI Humanoid Soccer Simulator of the paper (docs/method.md §7); "KidSize" is the
 RoboCup Humanoid KidSize rule book; "measured" values were tuned in this PyBullet world and are
 checked by ``tests/sim_bridge``. Field frame: origin at the centre spot, +x towards the goal the
 blue team attacks, +y to the left.
@@ -9,7 +9,7 @@ blue team attacks, +y to the left.
 import math
 
 # --- time -----------------------------------------------------------------------------------------
-PHYSICS_HZ = 240  # fixed PyBullet step (DESIGN.md §7)
+PHYSICS_HZ = 240  # fixed PyBullet step (docs/design.md §7)
 CONTROL_HZ = 20  # sensor publication and command rate; one control tick = 12 physics steps
 SUBSTEPS = PHYSICS_HZ // CONTROL_HZ
 CONTROL_DT_S = 1.0 / CONTROL_HZ

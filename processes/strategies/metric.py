@@ -1,4 +1,4 @@
-"""The metric CBR of Ros et al. (PAPER.md §5): retrieval on localized global positions.
+"""The metric CBR of Ros et al. (docs/method.md §5): retrieval on localized global positions.
 
 The coordinator describes the scene in the field frame as its localization gives it: the ball
 (its own percept through its pose), its own pose, its teammates' poses from the team channel and

@@ -1,4 +1,4 @@
-"""Q-CBR (PAPER.md §2 and §4): the coordinator retrieves a case from its own egocentric view
+"""Q-CBR (docs/method.md §2 and §4): the coordinator retrieves a case from its own egocentric view
 and tells its teammates where to go and what to do.
 
 The coordinator builds the problem from what it perceives: the ball's EOPRA_6 label, its

@@ -1,4 +1,4 @@
-"""The reactive agent (PAPER.md §5, after the RoboFEI code): chase the ball and kick it at goal.
+"""The reactive agent (docs/method.md §5, after the RoboFEI code): chase the ball and kick it at goal.
 
 Only the coordinator plays the ball; the others stand facing it, out of its way. The
 coordinator: ball lost -> turn to where a teammate sees it, else search; ball far off to the side -> turn to it; far -> walk to it; near

@@ -1,4 +1,4 @@
-"""The conceptual neighbourhood diagram: BFS matrix against the closed form of PAPER.md §2."""
+"""The conceptual neighbourhood diagram: BFS matrix against the closed form of docs/method.md §2."""
 
 import numpy as np
 from hypothesis import given, settings, strategies as st

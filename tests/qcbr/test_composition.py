@@ -37,7 +37,7 @@ def unpack(bits: np.ndarray, m: int) -> np.ndarray:
     return np.unpackbits(bits.view(np.uint8), axis=-1, bitorder="little")[..., : eopra.relation_count(m)].astype(bool)
 
 
-# --- the anchors of PAPER.md §3 -------------------------------------------------------------------
+# --- the anchors of docs/method.md §3 -------------------------------------------------------------------
 
 @pytest.mark.parametrize(
     ("m", "r1", "r2", "expected"),

@@ -1,4 +1,4 @@
-"""EOPRA_6 sectors, regions, distance classes, labels and OPRA_m relations (PAPER.md §1)."""
+"""EOPRA_6 sectors, regions, distance classes, labels and OPRA_m relations (docs/method.md §1)."""
 
 import math
 

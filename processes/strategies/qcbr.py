@@ -39,7 +39,7 @@ from qcbr.retrieval import DEFAULT_THRESHOLD, Retrieval, Retriever
 from qcbr.reuse import ExecutorView, reuse
 
 #: The threshold of ``qcbr``, chosen by goal rate on the training scenes (docs/qcbr.md).
-TUNED_THRESHOLD = 0.75
+TUNED_THRESHOLD = 0.6
 
 
 class QcbrParams(CasePlayParams, kw_only=True, forbid_unknown_fields=True):

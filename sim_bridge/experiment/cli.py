@@ -67,6 +67,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="launches run at once (default 1); 2 keeps both cores busy with --single-process "
                         "(with every role its own process, one launch already fills them)")
     p.add_argument("--no-plots", action="store_true", help="skip the plots and replay pictures")
+    p.add_argument("--capture", type=Path, default=None, metavar="FILE",
+                   help="add the scene of every adopted case retrieval (who decided, where everything was) "
+                        "to the situations file FILE, with the play chosen: cases captured from play; "
+                        "training scenes only")
 
 
 def register(subparsers) -> None:
@@ -90,8 +94,14 @@ def plan_of(args: argparse.Namespace):
         raise ConfigError(f"--vision-noise: expected numbers >= 0, got {args.vision_noise}")
     if any(n < 0 for n in args.casebase_size):
         raise ConfigError(f"--casebase-size: expected whole numbers >= 0, got {args.casebase_size}")
-    for name in args.scenarios:
-        load_scenario(name)
+    scenes = [load_scenario(name) for name in args.scenarios]
+    if args.capture is not None:
+        held_out = [s.name for s in scenes if s.group != "training"]
+        if held_out:
+            raise ConfigError(f"--capture: {', '.join(held_out)} is a test scene; cases are captured "
+                              "from training scenes only")
+        if not args.capture.parent.is_dir():
+            raise ConfigError(f"--capture {args.capture}: its folder does not exist")
     if not args.compose.is_file():
         raise ConfigError(f"--compose {args.compose}: no such file")
     match = load(args.compose)
@@ -105,7 +115,7 @@ def plan_of(args: argparse.Namespace):
                 strategies=list(dict.fromkeys(args.strategies)), trials=args.trials, seed=args.seed,
                 vision_noises=list(dict.fromkeys(args.vision_noise)),
                 casebase_sizes=list(dict.fromkeys(args.casebase_size)), single_process=args.single_process,
-                jobs=args.jobs)
+                jobs=args.jobs, capture=None if args.capture is None else args.capture.resolve())
 
 
 def _check_strategy(spec: str) -> None:

@@ -18,12 +18,14 @@ import msgspec
 
 class Retrieval(msgspec.Struct, kw_only=True, omit_defaults=True):
     """One decision's retrieval: wall time, the deciding thread's CPU time (0 when not recorded),
-    the case it returned and whether its play was adopted (replaced the one under way)."""
+    the case it returned, whether its play was adopted (replaced the one under way) and which
+    robot (``team/number``) made it."""
 
     time_us: float
     case: str
     cpu_us: float = 0.0
     adopted: bool = False
+    robot: str = ""
 
 
 class TrialRecord(msgspec.Struct, kw_only=True, omit_defaults=True):

@@ -5,6 +5,10 @@ a :class:`~cross.messages.RetrievalRecord` only on the tick its retrieval was ma
 is identified by (team, robot, tick). The referee says which trial is playing from which tick on
 (ticks count on across the trials of a launch), which places every retrieval in its trial.
 
+With ``capture``, the ledger also hears the simulator's truth and keeps, for each adopted
+retrieval of a case (a moment of decision), the scene as it really was at that tick
+(:mod:`sim_bridge.experiment.capture` turns them into situations).
+
 The zenoh callbacks only put samples on a queue; decoding and bookkeeping happen in
 :meth:`RetrievalLedger.drain`, on the runner's thread.
 """
@@ -19,10 +23,22 @@ import zenoh
 
 from cross import keys
 from cross.codec import Decoder
-from cross.messages import Intent, Referee
+from cross.messages import Intent, Referee, Truth
 from sim_bridge.experiment.results import Retrieval
 
 INTENTS = "cross/*/*/decision/intent"
+_TRUTHS_KEPT = 400  # ticks of truth kept for a decision whose intent comes after it
+
+
+@dataclass(frozen=True)
+class Decision:
+    """An adopted retrieval of a case, and the truth of its tick."""
+
+    tick: int
+    team: str
+    robot: int
+    case: str
+    truth: Truth
 
 
 @dataclass
@@ -36,14 +52,18 @@ class RetrievalLedger:
     _trial_at: dict[int, int] = field(default_factory=dict)
     _seen_trials: set[int] = field(default_factory=set)
     _made: dict[tuple[str, str], dict[int, Retrieval]] = field(default_factory=dict)
+    capture: bool = False
+    _truths: dict[int, Truth] = field(default_factory=dict)
+    _waiting: list[tuple[int, str, int, str]] = field(default_factory=list)
+    _decisions: list[Decision] = field(default_factory=list)
 
     def subscribe(self, session: zenoh.Session) -> list[zenoh.Subscriber]:
         """Declare the subscriptions; keep the returned subscribers alive while collecting."""
         def hand_off(sample: zenoh.Sample) -> None:
             self.inbox.put((str(sample.key_expr), sample.payload.to_bytes(), str(sample.encoding)))
 
-        return [session.declare_subscriber(INTENTS, hand_off),
-                session.declare_subscriber(keys.SIM_REFEREE, hand_off)]
+        keys_heard = [INTENTS, keys.SIM_REFEREE] + ([keys.SIM_TRUTH] if self.capture else [])
+        return [session.declare_subscriber(key, hand_off) for key in keys_heard]
 
     def drain(self) -> None:
         """Take in every queued sample."""
@@ -59,6 +79,14 @@ class RetrievalLedger:
                     bisect.insort(self._starts, ref.tick)
                     self._trial_at[ref.tick] = ref.trial
                 continue
+            if key == keys.SIM_TRUTH:
+                truth = self.decoder.decode(key, payload, Truth, encoding)
+                if truth is not None:
+                    self._truths[truth.tick] = truth
+                    while len(self._truths) > _TRUTHS_KEPT:
+                        del self._truths[next(iter(self._truths))]
+                    self._match_truths()
+                continue
             intent = self.decoder.decode(key, payload, Intent, encoding)
             # A record of no time is a strategy's note that it had nothing to retrieve with
             # (e.g. the metric method seeing no teammate), not a retrieval.
@@ -67,7 +95,28 @@ class RetrievalLedger:
             _, team, robot, *_ = key.split("/")
             made = self._made.setdefault((team, robot), {})
             made[intent.tick] = Retrieval(time_us=intent.retrieval.time_us, case=intent.retrieval.case,
-                                          cpu_us=intent.retrieval.cpu_us, adopted=intent.retrieval.adopted)
+                                          cpu_us=intent.retrieval.cpu_us, adopted=intent.retrieval.adopted,
+                                          robot=f"{team}/{robot}")
+            if self.capture and intent.retrieval.adopted and not intent.retrieval.fallback:
+                self._waiting.append((intent.tick, team, int(robot), intent.retrieval.case))
+                self._match_truths()
+
+    def _match_truths(self) -> None:
+        """Give each waiting decision the truth of its tick, once it is in."""
+        still = []
+        for tick, team, robot, case in self._waiting:
+            truth = self._truths.get(tick)
+            if truth is None:
+                still.append((tick, team, robot, case))
+            else:
+                self._decisions.append(Decision(tick, team, robot, case, truth))
+        self._waiting = still
+
+    def take_decisions(self, trial: int) -> list[Decision]:
+        """The captured decisions of ``trial`` in tick order, forgotten once taken."""
+        mine = [d for d in self._decisions if self.trial_of(d.tick) == trial]
+        self._decisions = [d for d in self._decisions if self.trial_of(d.tick) != trial]
+        return sorted(mine, key=lambda d: (d.tick, d.team, d.robot))
 
     def trial_of(self, tick: int) -> int | None:
         """The trial playing at ``tick``, if the referee said so."""

@@ -38,6 +38,8 @@ import zenoh
 from cross.config import SessionConfig, free_port
 from cross.session import open_session
 from cross.shutdown import Shutdown
+from processes.strategies.playbook import SITUATIONS
+from sim_bridge.experiment.capture import append, captured
 from sim_bridge.experiment.casebase import shipped_size, write_situations
 from sim_bridge.experiment.results import TrialLog, TrialRecord, trial_key
 from sim_bridge.experiment.retrievals import RetrievalLedger
@@ -77,6 +79,7 @@ class Plan(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     casebase_sizes: list[int] = msgspec.field(default_factory=lambda: [0])
     single_process: bool = False
     jobs: int = 1  # launches at once, each heard by its own session of the runner
+    capture: Path | None = None  # a situations file the scenes of the decisions are added to
     startup_s: float = 180.0  # a launch's allowance for start-up, beyond its trials' time
     trial_s: float = 300.0  # and per trial, before it is stopped and its trials run again
     attempts: int = 2  # passes over the grid, so trials of a failed launch get another go
@@ -236,7 +239,7 @@ class Runner:
                 yield run, None
 
     def _launch(self, session, endpoint: str, cell: Cell, trials: range, record_dir: Path | None) -> None:
-        ledger = RetrievalLedger()
+        ledger = RetrievalLedger(capture=self.plan.capture is not None)
         subscribers = ledger.subscribe(session)
         command = launch_command(self.plan, cell, trials, free_port(), endpoint, record_dir)
         env = {**os.environ, "CROSS_MANAGER_PID": str(os.getpid()), "PYTHONUNBUFFERED": "1"}
@@ -300,6 +303,9 @@ class Runner:
         with self._lock:
             if self.log.append(record):
                 self.on_trial(record)
+                if self.plan.capture is not None:
+                    append(self.plan.capture, captured(ledger.take_decisions(doc["trial"]), cell.scenario,
+                                                       self.plan.seed, doc["trial"], cell.situations or SITUATIONS))
 
     @staticmethod
     def _stop(proc: subprocess.Popen) -> None:

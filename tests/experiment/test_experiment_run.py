@@ -2,6 +2,7 @@
 every trial in the log exactly once, with its retrievals; the report and the replay picture."""
 
 import json
+import math
 import os
 import signal
 import subprocess
@@ -134,3 +135,33 @@ def test_launches_run_at_once_each_heard_apart_give_the_trials_of_one_at_a_time(
         assert [p[0] for p in played[jobs]] == ["metric", "qcbr"] and all(p[4] for p in played[jobs])
     assert played["1"] == played["2"]
     assert json.loads((tmp_path / "jobs-2" / "report.json").read_text())["run"]["plan"]["jobs"] == 2
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(600)
+def test_capture_writes_the_scene_of_each_decision_as_a_situation_both_case_bases_load(tmp_path):
+    from processes.strategies.playbook import casebase, load_situations
+
+    plays = tmp_path / "captured.toml"
+    done = subprocess.run(
+        [sys.executable, "-m", "sim_bridge.experiment", "--compose", str(MATCH), "--out", str(tmp_path / "out"),
+         "--scenarios", "midfield", "--strategies", "qcbr", "--trials", "2", "--single-process", "--no-plots",
+         "--capture", str(plays)], capture_output=True, text=True, timeout=500)
+    assert done.returncode == 0, done.stderr
+    records = list(TrialLog(tmp_path / "out"))
+    adopted = [x for r in records for x in r.retrievals if x.adopted and x.case != "reactive"]
+    captured = load_situations(plays)
+    assert adopted and len(captured) == len(adopted)
+    for s, x in zip(captured, adopted):
+        assert x.case.split("/")[0].removesuffix("~mirror") in s.id and s.id.startswith("captured-midfield-s1-t")
+        assert math.dist(s.coordinator[:2], s.ball) <= 3.0  # the decider saw the ball: it was within sight
+        assert len(s.teammates) == 1 and len(s.opponents) == 2
+    assert len(casebase(plays)) == 8 * len(captured)  # every subset of the two opponents, and the mirror
+
+
+def test_capture_refuses_a_test_scene_before_anything_runs(tmp_path):
+    done = subprocess.run([sys.executable, "-m", "sim_bridge.experiment", "--compose", str(MATCH), "--out",
+                           str(tmp_path / "out"), "--scenarios", "own-half", "--capture", str(tmp_path / "c.toml")],
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2 and "own-half is a test scene" in done.stderr
+    assert not (tmp_path / "out").exists() and not (tmp_path / "c.toml").exists()

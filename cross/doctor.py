@@ -28,7 +28,9 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import IO, NoReturn
 
-from cross import keys, observe
+import zenoh
+
+from cross import keys
 from cross.codec import Decoder
 from cross.config import ConfigError, SessionConfig
 from cross.messages import Heartbeat, Status
@@ -125,29 +127,29 @@ def _robot_order(name: str) -> tuple[str, int]:
 
 
 def _listen(session, listen_s: float, findings: Findings) -> None:
-    """The live tokens now, and each sender's clock offset over ``listen_s`` of heartbeats."""
+    """The tokens live at the end of ``listen_s``, and each sender's clock offset over the
+    heartbeats heard meanwhile."""
     inbox: queue.SimpleQueue = queue.SimpleQueue()
 
     def hand_off(sample) -> None:
         inbox.put((time.time_ns(), sample))  # the arrival time belongs to the sample
 
     subscribers = [session.declare_subscriber(key, hand_off) for key in (keys.HEARTBEATS, keys.SIM_HEARTBEAT)]
-    deadline = time.monotonic() + listen_s
-    for reply in session.liveliness().get(keys.LIVELINESS, timeout=QUERY_TIMEOUT_S):
-        if reply.ok is None:
-            continue
-        chunks = str(reply.ok.key_expr).removeprefix(_TOKENS).split("/")
-        if len(chunks) == 3:
-            findings.robots.setdefault(f"{chunks[0]}/{chunks[1]}", set()).add(chunks[2])
-        else:
-            findings.others.add("/".join(chunks))
+    # A subscriber with history, not one query: a query made as the session opens can miss
+    # tokens that reach this session a moment later (seen behind a second manager's hub).
+    subscribers.append(session.liveliness().declare_subscriber(keys.LIVELINESS, hand_off, history=True))
+    tokens: set[str] = set()
     decoder = Decoder()
+    deadline = time.monotonic() + listen_s
     while (left := deadline - time.monotonic()) > 0:
         try:
             arrived_ns, sample = inbox.get(timeout=left)
         except queue.Empty:
             break
         key = str(sample.key_expr)
+        if key.startswith(_TOKENS):
+            (tokens.add if sample.kind == zenoh.SampleKind.PUT else tokens.discard)(key)
+            continue
         beat = decoder.decode(key, sample.payload.to_bytes(), Heartbeat, str(sample.encoding))
         if beat is None or beat.stamp_ns <= 0:
             continue
@@ -158,6 +160,30 @@ def _listen(session, listen_s: float, findings: Findings) -> None:
         findings.offsets_s[source] = max(findings.offsets_s.get(source, -math.inf), offset_s)
     for subscriber in subscribers:
         subscriber.undeclare()
+    for key in tokens:
+        chunks = key.removeprefix(_TOKENS).split("/")
+        if len(chunks) == 3:
+            findings.robots.setdefault(f"{chunks[0]}/{chunks[1]}", set()).add(chunks[2])
+        else:
+            findings.others.add("/".join(chunks))
+
+
+def _statuses(session) -> list[Status]:
+    """Every manager's status, the latest of each. Consolidation off: a manager may answer on the
+    query's own key expression (``cross/manager/*/status``), and zenoh's default would then keep
+    one answer of them all."""
+    decoder = Decoder()
+    latest: dict[str, Status] = {}
+    replies = session.get(keys.manager_status_key("*"), timeout=QUERY_TIMEOUT_S,
+                          consolidation=zenoh.ConsolidationMode.NONE)
+    for reply in replies:
+        if reply.ok is None:
+            continue
+        sample = reply.ok
+        status = decoder.decode(str(sample.key_expr), sample.payload.to_bytes(), Status, str(sample.encoding))
+        if status is not None and (status.manager not in latest or status.stamp_ns > latest[status.manager].stamp_ns):
+            latest[status.manager] = status
+    return [latest[name] for name in sorted(latest)]
 
 
 def _judge(findings: Findings, expect: Sequence[str], max_skew_s: float) -> None:
@@ -210,13 +236,13 @@ def examine(cfg: SessionConfig, expect: Sequence[str] = (), listen_s: float = LI
         with open_session(cfg) as session:
             findings.session_open = True
             _listen(session, listen_s, findings)
+            findings.statuses = _statuses(session)
     except ConfigError:
         findings.problems.append(Problem(
             "the hub accepts connections but refused the session",
             "present a credential of this team network: --zenoh-credentials <credentials folder>/observer.cred "
             "(cross credentials make wrote it with the hub's users.txt)"))
         return findings
-    findings.statuses = observe.query_status(cfg, "*", QUERY_TIMEOUT_S)
     _judge(findings, expect, max_skew_s)
     return findings
 

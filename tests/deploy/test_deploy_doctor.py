@@ -18,7 +18,7 @@ from cross.session import open_session
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "cross"))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "security"))
-from cross_harness import Launch, child_env, endpoint  # noqa: E402
+from cross_harness import Launch, child_env, endpoint, wait_for  # noqa: E402
 from security_harness import client_config, hub_config  # noqa: E402
 
 
@@ -53,17 +53,27 @@ def test_doctor_lists_the_live_robots_and_roles_of_a_launch_then_names_a_missing
         launch.close()
 
 
-def test_doctor_flags_a_process_its_manager_gave_up_on(tmp_path):
-    launch = Launch("crashloop.toml", tmp_path)
+def test_doctor_hears_every_manager_of_the_hub_and_flags_a_process_one_of_them_gave_up_on(tmp_path):
+    first = Launch("echoes.toml", tmp_path / "first")
+    # a second manager, linked to the first one's hub, whose crasher ends fatal
+    second = Launch("crashloop.toml", tmp_path / "second", "--set", f'zenoh.connect=["{first.hub}"]',
+                    "--set", "robots.blue.robots=[7]")
     try:
-        assert launch.until(lambda s: s["crasher"].state == "fatal" and s["blue-1-echo"].state == "running", 60)
-        done = doctor(launch.hub, "--expect", "blue/1")
+        def settled():
+            done = doctor(first.hub, "--expect", "blue/1,blue/7")
+            return done if "manager crashloop: 1 of 2 processes running" in done.stdout.splitlines() else None
+
+        done = wait_for(settled, 60, 0.2)
+        assert done is not None, "the second manager's crasher never ended fatal"
+        lines = done.stdout.splitlines()
         assert done.returncode == 1
-        assert "live: blue/1: echo" in done.stdout.splitlines()
+        assert {"live: blue/1: echo", "live: blue/7: echo", "manager echoes: 3 of 3 processes running",
+                "manager crashloop: 1 of 2 processes running"} <= set(lines), done.stdout
         [fatal] = problems(done)
         assert fatal.startswith("problem: manager crashloop: crasher is fatal") and "crasher.log" in fatal
     finally:
-        launch.close()
+        second.close()
+        first.close()
 
 
 def _beat(session, team: str, robot: int, offset_s: float, stop: threading.Event) -> None:

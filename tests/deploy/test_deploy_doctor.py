@@ -114,7 +114,11 @@ def test_doctor_flags_a_clock_ahead_and_one_behind_and_not_a_clock_in_step():
 
 
 def test_doctor_says_an_unreachable_hub_is_unreachable_and_exits_1():
-    done = doctor(endpoint(free_port()))
+    port = free_port()
+    with open_session(SessionConfig(mode="router", listen=[endpoint(port)], connect=[])):
+        reached = doctor(endpoint(port))
+    assert reached.stdout.startswith(f"hub {endpoint(port)}: session open\n")  # a hub there is reached
+    done = doctor(endpoint(port))
     assert done.returncode == 1
     [unreachable] = problems(done)
     assert unreachable.startswith("problem: the hub is not reachable from this host") and "Connection refused" in unreachable
@@ -147,6 +151,7 @@ def test_bad_values_get_one_error_line_and_exit_2(tmp_path):
     open_file.write_text("observer:x\n")
     open_file.chmod(0o644)
     hub = endpoint(free_port())
+    assert doctor(hub, "--expect", "blue/1", "--listen-s", "0.5").returncode == 1  # good values: no hub there
     for args, says in ((["--expect", "blue"], "'blue': expected TEAM/ROBOT"),
                        (["--expect", "blue/x"], "not a robot number"),
                        (["--expect", "sim/1"], "reserved"),

@@ -29,11 +29,16 @@ from processes.strategies.situation import Situation
 from processes.strategies.team_play import opponents_seen
 from qcbr import cases as qc
 from qcbr.eopra import LABEL_INDEX
-from qcbr.metric import CLEARANCE_M, COST_THRESHOLD_M, MetricRetriever
+from qcbr.metric import CLEARANCE_M, MetricRetriever
+
+
+#: The cost threshold the strategy plays with, chosen by goal rate on the training scenes like
+#: Q-CBR's threshold (docs/qcbr-variants.md); Ros et al.'s recalled value is qcbr.metric.COST_THRESHOLD_M.
+TUNED_COST_THRESHOLD_M = 2.5
 
 
 class MetricParams(CasePlayParams, kw_only=True, forbid_unknown_fields=True):
-    cost_threshold_m: float = COST_THRESHOLD_M
+    cost_threshold_m: float = TUNED_COST_THRESHOLD_M
     clearance_m: float = CLEARANCE_M
     targets: Literal["stored", "labels"] = "stored"
 

@@ -21,6 +21,9 @@ from typing import Sequence
 
 STRATEGIES = ("qcbr", "qcbr-paper", "metric", "reactive")
 DEFAULT_COMPOSE = Path("compose/match.toml")
+# The packaged scenes (sim_bridge/scenarios/), training first; kept here so that registering the
+# command reads no file.
+SCENARIOS = ("midfield", "wing", "right-byline", "own-half", "edge-of-area")
 
 
 def _list(kind: type, what: str):
@@ -47,8 +50,8 @@ def _positive(text: str) -> int:
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--trials", type=_positive, default=10, help="trials per cell (default 10)")
-    p.add_argument("--scenarios", type=_list(str, "scenario names or files"), default=["midfield", "wing"],
-                   help="comma-separated (default midfield,wing)")
+    p.add_argument("--scenarios", type=_list(str, "scenario names or files"), default=list(SCENARIOS),
+                   help=f"comma-separated (default {','.join(SCENARIOS)}: the training scenes, then the test scenes)")
     p.add_argument("--strategies", type=_list(str, "strategies"), default=list(STRATEGIES),
                    help="comma-separated, of qcbr,qcbr-paper,metric,reactive (default all four); NAME:KEY=VALUE[:...] "
                         "sets a strategy parameter, e.g. qcbr:frame=body for an ablation cell")

@@ -74,3 +74,12 @@ def test_registering_imports_neither_the_simulator_nor_the_runtime():
              "print(sorted(m for m in ('pybullet', 'zenoh', 'numpy', 'processes', 'matplotlib') if m in sys.modules))")
     done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=60)
     assert done.stdout.strip() == "[]", done.stderr
+
+
+def test_the_default_scenes_are_every_packaged_one_training_first():
+    from sim_bridge.experiment.cli import SCENARIOS
+    from sim_bridge.scenario import load_scenario, packaged_scenarios
+
+    assert sorted(SCENARIOS) == packaged_scenarios()
+    groups = [load_scenario(name).group for name in SCENARIOS]
+    assert groups == sorted(groups, key=lambda g: g != "training")

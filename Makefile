@@ -22,10 +22,11 @@ test-tools:
 		{ apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends systemd; } \
 		>/dev/null 2>&1 || true
 
-# The default experiment: both scenarios x qcbr, metric, reactive x 4 paired trials on the
-# distributed stack (a few minutes); the table is printed and results/default/ keeps the rest.
+# The default experiment: every packaged scene (training, then test) x qcbr, qcbr-paper, metric,
+# reactive x 4 paired trials, two launches at a time with the roles inside the simulator's
+# process (a few minutes); the table is printed and results/default/ keeps the rest.
 run: install
-	$(VENV)/bin/cross experiment --trials 4 --out results/default
+	$(VENV)/bin/cross experiment --trials 4 --single-process --jobs 2 --out results/default
 
 # Two passes: everything in parallel on both cores, then the tests that time recoveries and clean-ups (the
 # manager's restarts, a killed experiment, the network namespaces, the fault suite) alone, so that the other tests'

@@ -25,9 +25,9 @@ import socket
 import sys
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field
 from typing import IO, NoReturn
 
+import msgspec
 import zenoh
 
 from cross import keys
@@ -44,8 +44,9 @@ _TOKENS = "@cross/lv/"
 _HEALTHY = ("running", "starting")
 
 
-@dataclass(frozen=True)
-class Problem:
+class Problem(msgspec.Struct, frozen=True):
+    """One thing wrong, and what to do about it."""
+
     what: str
     fix: str
 
@@ -53,18 +54,17 @@ class Problem:
         return f"problem: {self.what}; fix: {self.fix}"
 
 
-@dataclass
-class Findings:
+class Findings(msgspec.Struct, kw_only=True):
     """What the doctor saw: live roles by robot (``blue/1``), other live tokens (``sim/bridge``),
     the managers' statuses, each sender's clock offset from this host's, and the problems."""
 
     hub: str
     session_open: bool = False
-    robots: dict[str, set[str]] = field(default_factory=dict)
-    others: set[str] = field(default_factory=set)
-    statuses: list[Status] = field(default_factory=list)
-    offsets_s: dict[str, float] = field(default_factory=dict)
-    problems: list[Problem] = field(default_factory=list)
+    robots: dict[str, set[str]] = {}
+    others: set[str] = set()
+    statuses: list[Status] = []
+    offsets_s: dict[str, float] = {}
+    problems: list[Problem] = []
 
 
 def parse_expect(text: str) -> list[str]:
@@ -186,7 +186,9 @@ def _statuses(session) -> list[Status]:
     return [latest[name] for name in sorted(latest)]
 
 
-def _judge(findings: Findings, expect: Sequence[str], max_skew_s: float) -> None:
+def judge(findings: Findings, expect: Sequence[str], max_skew_s: float) -> None:
+    """Add to ``findings`` the problems in what was seen: an expected robot not live, a process
+    that is not running, a clock too far from this host's, nothing live at all."""
     for robot in expect:
         if robot not in findings.robots:
             team, _, number = robot.partition("/")
@@ -243,7 +245,7 @@ def examine(cfg: SessionConfig, expect: Sequence[str] = (), listen_s: float = LI
             "present a credential of this team network: --zenoh-credentials <credentials folder>/observer.cred "
             "(cross credentials make wrote it with the hub's users.txt)"))
         return findings
-    _judge(findings, expect, max_skew_s)
+    judge(findings, expect, max_skew_s)
     return findings
 
 

@@ -70,6 +70,6 @@ def test_the_environment_file_the_page_shows_is_the_example_one():
 
 def test_the_problem_the_page_shows_for_a_stopped_robot_is_what_doctor_prints():
     findings = doctor.Findings(hub="tcp/10.77.0.1:7447", robots={"blue/1": {"vision"}})
-    doctor._judge(findings, ["blue/1", "blue/2"], doctor.MAX_SKEW_S)
+    doctor.judge(findings, ["blue/1", "blue/2"], doctor.MAX_SKEW_S)
     [problem] = findings.problems
     assert problem.line() in [line for block in _blocks("text") for line in block.splitlines()]

@@ -1,17 +1,19 @@
-"""``python -m processes bench [--json]``: see :mod:`processes.bench`."""
+"""``python -m processes bench [--json]`` (:mod:`processes.bench`) and ``python -m processes casebase``
+(:mod:`processes.export`)."""
 
 from __future__ import annotations
 
 import argparse
 import sys
 
-from processes import bench
+from processes import bench, export
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m processes")
     subparsers = parser.add_subparsers(required=True)
     bench.register(subparsers)
+    export.register(subparsers)
     args = parser.parse_args(argv)
     return args.run(args)
 

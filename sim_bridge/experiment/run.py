@@ -43,6 +43,7 @@ from sim_bridge.experiment.capture import append, captured
 from sim_bridge.experiment.casebase import shipped_size, write_situations
 from sim_bridge.experiment.results import TrialLog, TrialRecord, trial_key
 from sim_bridge.experiment.retrievals import RetrievalLedger
+from sim_bridge.scenario import load_scenario
 
 CASE_STRATEGIES = ("qcbr", "qcbr-paper", "metric")
 
@@ -87,11 +88,12 @@ class Plan(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
 
 @dataclass(frozen=True)
 class Cell:
-    scenario: str
+    scenario: str  # the scene's name, as the bridge reports it and the records keep it
     strategy: str
     vision_noise: float
     casebase_size: int  # the exact number of cases
     situations: Path | None  # the situations file, or None for the shipped playbook
+    source: str = ""  # what the launch is told to play: a packaged name or a file (default: the name)
 
     def label(self) -> str:
         return (f"{self.scenario} {self.strategy} noise={self.vision_noise:g} "
@@ -110,12 +112,12 @@ def cells(plan: Plan) -> list[Cell]:
             bases.append((exact, path))
     bases = list(dict.fromkeys(bases))
     out = []
-    for scenario, noise, (i, (size, path)), strategy in product(
+    for source, noise, (i, (size, path)), strategy in product(
             plan.scenarios, plan.vision_noises, enumerate(bases), plan.strategies):
         case_based = parse_strategy(strategy)[0] in CASE_STRATEGIES
         if not case_based and i > 0:
             continue
-        out.append(Cell(scenario, strategy, noise, size, path if case_based else None))
+        out.append(Cell(load_scenario(source).name, strategy, noise, size, path if case_based else None, source))
     return out
 
 
@@ -136,7 +138,7 @@ def launch_command(plan: Plan, cell: Cell, trials: range, hub_port: int, runner_
                    record_dir: Path | None) -> list[str]:
     """The ``cross launch`` of ``trials`` of ``cell``."""
     sets = [
-        f"sim.scenario={cell.scenario}", f"sim.seed={plan.seed}", f"sim.first_trial={trials.start}",
+        f"sim.scenario={json.dumps(cell.source or cell.scenario)}", f"sim.seed={plan.seed}", f"sim.first_trial={trials.start}",
         f"trials={len(trials)}", f"sim.vision_noise={cell.vision_noise!r}",
         f'zenoh.listen=["tcp/127.0.0.1:{hub_port}"]', f'zenoh.connect=["{runner_endpoint}"]',
         f"run.folder={json.dumps(str(plan.out / 'runs'))}",

@@ -60,3 +60,23 @@ def test_a_variant_cell_launches_its_strategy_with_the_parameters_it_names(tmp_p
                if r.team == "blue"]
     assert blue.params["strategy"] == "qcbr"
     assert blue.params["strategy_params"] == {"frame": "body", "commit": False}
+
+
+def test_a_scenario_given_as_a_file_is_launched_from_the_file_and_recorded_by_its_name(tmp_path):
+    scene = tmp_path / "mine.toml"
+    scene.write_text((MATCH.parents[1] / "sim_bridge" / "scenarios" / "wing.toml").read_text()
+                     .replace('name = "wing"', 'name = "my-wing"'))
+    plan = Plan(compose=MATCH, out=tmp_path, scenarios=[str(scene)], strategies=["reactive"], trials=3)
+    (cell,) = cells(plan)
+    assert (cell.scenario, cell.source) == ("my-wing", str(scene))
+    sim = next(p for p in resolved(launch_command(plan, cell, range(0, 3), 17001, "tcp/127.0.0.1:17002", None)).process
+               if p.name == "sim")
+    assert sim.params["scenario"] == str(scene)
+    # the bridge reports the scene by its name: that is what a result line is matched with
+    from sim_bridge.experiment.run import result_of
+    line = '{"trial": 0, "outcome": "goal", "t_outcome_s": 9.0, "scenario": "my-wing", "seed": 1}'
+    assert result_of(line, cell, 1) is not None
+    log = TrialLog(tmp_path)
+    log.append(TrialRecord(scenario="my-wing", strategy="reactive", seed=1, trial=0, outcome="goal", t_outcome_s=9.0,
+                           casebase_size=cell.casebase_size))
+    assert [list(r) for r in missing_runs(log, cell, plan)] == [[1, 2]]

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import re
 
 from qcbr import eopra
 from qcbr.cli.output import emit
@@ -18,6 +19,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--delta", type=float, default=eopra.DELTA_M,
                    help="elevation delta in metres (default %(default)s)")
     p.add_argument("--json", action="store_true", help="print JSON")
+    # Points are comma-separated numbers; one that starts with a minus sign (-0.5,-1.2,-2.1) is
+    # a point, not an option: this command has no option that starts with a digit.
+    p._negative_number_matcher = re.compile(r"^-\.?\d")
     p.set_defaults(handler=run)
 
 

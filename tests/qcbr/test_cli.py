@@ -40,6 +40,13 @@ def test_relation_contract():
     assert "opra" not in qcbr_json("relation", "0,0,0", "0.3,0.5")
 
 
+def test_relation_takes_points_with_negative_coordinates_without_a_double_dash():
+    from qcbr.eopra import label
+
+    out = qcbr_json("relation", "-0.5,-1.2,-2.1", "-.3,0.4")
+    assert out["label"] == label((-0.5, -1.2, -2.1), (-0.3, 0.4))
+
+
 def test_cnd_contract():
     out = qcbr_json("cnd")
     assert out["labels"][0] == "eq" and len(out["labels"]) == 49 and out["max"] == 8

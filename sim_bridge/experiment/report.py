@@ -48,7 +48,8 @@ def group_of(scenario: str) -> str:
 def summarise(records: Iterable[TrialRecord]) -> dict:
     """The report as plain data: ``rows`` per (scenario, strategy, vision_noise, casebase_size),
     ``groups`` the same pooled per scenario group, ``speed_ratio`` per scenario (metric median
-    retrieval time / qcbr median), ``paired`` and ``paired_groups``, and ``case_usage``."""
+    retrieval time / qcbr median), ``paired`` per scenario, ``paired_groups`` per group and
+    ``paired_all`` over every scene (when there are several), and ``case_usage``."""
     records = list(records)
     rows = _rows(records, lambda r: r.scenario)
     for row in rows:
@@ -65,7 +66,9 @@ def summarise(records: Iterable[TrialRecord]) -> dict:
             ratios[key] = twin["retrieval_us_median"] / row["retrieval_us_median"]
     groups = [dict(row, group=row.pop("scenario")) for row in _rows(records, lambda r: group_of(r.scenario))]
     return {"rows": rows, "groups": groups, "speed_ratio": ratios, "paired": paired(records),
-            "paired_groups": paired(records, lambda r: group_of(r.scenario)), "case_usage": case_usage(records)}
+            "paired_groups": paired(records, lambda r: group_of(r.scenario)),
+            "paired_all": paired(records, lambda r: "all scenes") if len({r.scenario for r in records}) > 1 else [],
+            "case_usage": case_usage(records)}
 
 
 def _rows(records: list[TrialRecord], place) -> list[dict]:
@@ -207,7 +210,8 @@ def tables(summary: dict) -> list[tuple[str, list[str], list[list[str]]]]:
                     [[g["group"], g["strategy"], f'{g["vision_noise"]:g}', str(g["casebase_size"]), str(g["trials"]),
                       _rate(g), "/".join(str(g["outcomes"][o]) for o in OUTCOMES[:4])] for g in summary["groups"]]))
     for key, title, place in (("paired", "Paired on the same trials (exact McNemar)", "scenario"),
-                              ("paired_groups", "Paired on the same trials, pooled per group (exact McNemar)", "group")):
+                              ("paired_groups", "Paired on the same trials, pooled per group (exact McNemar)", "group"),
+                              ("paired_all", "Paired on the same trials, pooled over every scene (exact McNemar)", "scenes")):
         if summary.get(key):
             out.append((title, [place, "noise", "cases", "pair", "trials", "both scored", "only first", "only second", "p"],
                         [[p["scenario"], f'{p["vision_noise"]:g}', str(p["casebase_size"]), f'{p["first"]} vs {p["second"]}',

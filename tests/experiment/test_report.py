@@ -95,6 +95,8 @@ def test_training_and_test_scenes_are_pooled_apart():
     assert groups == {("training", "qcbr"): (2, 2), ("test", "qcbr"): (0, 2), ("test", "metric"): (1, 2)}
     (pooled,) = [p for p in s["paired_groups"] if p["scenario"] == "test"]
     assert (pooled["first"], pooled["pairs"], pooled["only_second_scored"]) == ("qcbr", 2, 1)
+    (everywhere,) = s["paired_all"]
+    assert (everywhere["scenario"], everywhere["pairs"], everywhere["only_second_scored"]) == ("all scenes", 2, 1)
     assert {r["scenario"]: r["group"] for r in s["rows"]}["midfield"] == "training"
 
 

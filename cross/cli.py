@@ -28,6 +28,7 @@ from cross import doctor, keys
 from cross.compose import ComposeError
 from cross.config import ConfigError, SessionConfig, add_session_flags, session_config
 from cross.messages import ALL, ENCODING, schema_of
+from cross.session import Unreachable
 
 _TOOL_SESSION = SessionConfig(mode="client", listen=[])  # tools join the hub, offer nothing
 
@@ -42,7 +43,12 @@ def _launch(args: argparse.Namespace) -> int:
 def _status(args: argparse.Namespace) -> int:
     from cross import observe
 
-    statuses = observe.query_status(session_config(args, _TOOL_SESSION), args.manager, args.timeout_s)
+    cfg = session_config(args, _TOOL_SESSION)
+    try:
+        statuses = observe.query_status(cfg, args.manager, args.timeout_s)
+    except Unreachable:
+        print(f"error: no manager is running at {', '.join(cfg.connect)}", file=sys.stderr)
+        return 1
     if not statuses:
         print(f"error: no manager answered on {keys.manager_status_key(args.manager)}", file=sys.stderr)
         return 1

@@ -54,6 +54,10 @@ def zenoh_config(cfg: SessionConfig) -> zenoh.Config:
     return conf
 
 
+class Unreachable(ConfigError):
+    """A client session found no router at any of its endpoints (nothing runs there)."""
+
+
 @contextlib.contextmanager
 def open_session(cfg: SessionConfig) -> Iterator[zenoh.Session]:
     """A zenoh session opened with ``cfg``, closed when the block exits, however it exits.
@@ -68,6 +72,8 @@ def open_session(cfg: SessionConfig) -> Iterator[zenoh.Session]:
     try:
         session = zenoh.open(zenoh_config(cfg))
     except zenoh.ZError as exc:
+        if cfg.mode == "client" and "Unable to connect" in str(exc):
+            raise Unreachable(f"nothing answers at {', '.join(cfg.connect)}") from None
         raise ConfigError(f"zenoh session (listen {cfg.listen}, connect {cfg.connect}): {exc}") from None
     with session:
         yield session

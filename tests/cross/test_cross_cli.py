@@ -57,6 +57,12 @@ def test_status_without_a_manager_says_so(tmp_path):
     assert done.returncode == 1 and "no manager answered" in done.stderr
 
 
+def test_status_with_nothing_running_at_the_hub_says_so_in_one_line():
+    hub = endpoint(free_port())
+    done = _cross("status", "--zenoh-connect", hub)
+    assert done.returncode == 1 and done.stderr == f"error: no manager is running at {hub}\n"
+
+
 def test_bench_reports_typed_and_raw_round_trips_of_the_same_run(capsys):
     assert main(["bench", "transport", "--json", "--round-trips", "200"]) == 0
     result = json.loads(capsys.readouterr().out)

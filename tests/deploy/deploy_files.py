@@ -4,9 +4,9 @@ new virtual environment without the network. (Imported by tests/netns too.)"""
 
 from __future__ import annotations
 
+import base64
 import csv
 import hashlib
-import base64
 import io
 import re
 import shlex

@@ -103,7 +103,9 @@ class _Watch:
         while (query := self.status.try_recv()) is not None:
             reply = Status(stamp_ns=time.time_ns(), manager=self.name, pid=os.getpid(),
                            processes=self.supervisor.status(time.monotonic()))
-            query.reply(query.key_expr, encode(reply), encoding=encoding_of(Status))
+            # On its own key, not the query's: replies on one key are consolidated into one, so a
+            # query of every manager (cross/manager/*/status) would hear only one of them.
+            query.reply(keys.manager_status_key(self.name), encode(reply), encoding=encoding_of(Status))
             query.drop()
 
 

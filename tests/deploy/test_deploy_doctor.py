@@ -4,6 +4,7 @@ credentials, and bad arguments (one ``error:`` line, exit 2)."""
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 import threading
@@ -71,6 +72,10 @@ def test_doctor_hears_every_manager_of_the_hub_and_flags_a_process_one_of_them_g
                 "manager crashloop: 1 of 2 processes running"} <= set(lines), done.stdout
         [fatal] = problems(done)
         assert fatal.startswith("problem: manager crashloop: crasher is fatal") and "crasher.log" in fatal
+        # cross status hears both managers too (each answers on its own key)
+        status = subprocess.run([sys.executable, "-m", "cross.cli", "status", "--json", "--zenoh-connect", first.hub],
+                                capture_output=True, text=True, timeout=60)
+        assert sorted(s["manager"] for s in json.loads(status.stdout)) == ["crashloop", "echoes"], status.stderr
     finally:
         second.close()
         first.close()

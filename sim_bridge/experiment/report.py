@@ -200,10 +200,11 @@ def tables(summary: dict) -> list[tuple[str, list[str], list[list[str]]]]:
             f'{_fmt(r["retrieval_us_median"], ".0f")} / {_fmt(r["retrieval_us_p95"], ".0f")}',
             str(r["retrievals"]),
         ])
-    out = [("Results per scenario and strategy",
-            ["scenario", "strategy", "noise", "cases", "processes", "trials", "goal rate [95% CI]",
-             "goal/out/blocked/timeout", "t goal median s", "retrieval µs median / p95", "retrievals"],
-            main)]
+    out = [_headline(summary)] if len({r["scenario"] for r in rows}) > 1 else []
+    out.append(("Results per scenario and strategy",
+                ["scenario", "strategy", "noise", "cases", "processes", "trials", "goal rate [95% CI]",
+                 "goal/out/blocked/timeout", "t goal median s", "retrieval µs median / p95", "retrievals"],
+                main))
     if summary.get("groups"):
         out.append(("Pooled per group of scenes (test scenes are never used to tune)",
                     ["group", "strategy", "noise", "cases", "trials", "goal rate [95% CI]", "goal/out/blocked/timeout"],
@@ -245,6 +246,28 @@ def tables(summary: dict) -> list[tuple[str, list[str], list[list[str]]]]:
              str(u["retrieved"]), str(u["adopted"]), str(u["trials_adopted"]), _fmt(u["goal_rate_adopted"], ".2f")]
             for u in _most_adopted(summary["case_usage"])]))
     return out
+
+
+def _headline(summary: dict) -> tuple[str, list[str], list[list[str]]]:
+    """Goal rate [95% CI] per scene (then per group) of the four strategies, at the grid's first
+    noise level and case-base size (variants are in the paired tables)."""
+    noise = min(r["vision_noise"] for r in summary["rows"])
+    size = min(r["casebase_size"] for r in summary["rows"])
+
+    def at(rows, place):
+        return {(r[place], r["strategy"]): r for r in rows if (r["vision_noise"], r["casebase_size"]) == (noise, size)
+                or (r["strategy"] == "reactive" and r["vision_noise"] == noise)}
+
+    present = {r["strategy"] for r in summary["rows"]}
+    strategies = [s for s in STRATEGIES if s in present]
+    by_scene, by_group = at(summary["rows"], "scenario"), at(summary["groups"], "group")
+    lines = []
+    for place, group, table in ([(s, group_of(s), by_scene) for s in dict.fromkeys(r["scenario"] for r in summary["rows"])]
+                                + [(g, "pooled", by_group) for g in ("training", "test")]):
+        if any((place, s) in table for s in strategies):
+            lines.append([place, group] + [_rate(table[(place, s)]) + f' ({table[(place, s)]["trials"]})'
+                                           if (place, s) in table else "–" for s in strategies])
+    return ("Goal rate [95% CI] (trials) per scene and strategy", ["scene", "group"] + strategies, lines)
 
 
 def _most_adopted(usage: list[dict], per_cell: int = 5) -> list[dict]:

@@ -110,3 +110,15 @@ def test_case_usage_counts_adoptions_and_the_goal_rate_of_the_trials_that_adopte
     by = {u["case"]: (u["retrieved"], u["adopted"], u["trials_adopted"], u["goal_rate_adopted"]) for u in usage}
     assert by == {"a": (4, 3, 2, 0.5), "b": (1, 1, 1, 1.0)}
     assert [u["case"] for u in usage] == ["a", "b"]  # most adopted first
+
+
+def test_the_headline_has_a_line_per_scene_and_per_group_and_a_column_per_strategy():
+    def at(scenario, strategy, trial, goal):
+        return msgspec.structs.replace(rec(strategy, trial, goal), scenario=scenario)
+
+    records = [at(s, k, t, t == 0) for s in ("midfield", "own-half") for k in ("qcbr", "reactive", "qcbr:frame=body")
+               for t in range(2)]
+    md = markdown(summarise(records))
+    assert "| scene | group | qcbr | reactive |" in md
+    assert "| midfield | training | 0.50 [0.09, 0.91] (2) | 0.50 [0.09, 0.91] (2) |" in md
+    assert "| test | pooled | 0.50 [0.09, 0.91] (2) | 0.50 [0.09, 0.91] (2) |" in md

@@ -262,7 +262,8 @@ def _headline(summary: dict) -> tuple[str, list[str], list[list[str]]]:
     strategies = [s for s in STRATEGIES if s in present]
     by_scene, by_group = at(summary["rows"], "scenario"), at(summary["groups"], "group")
     lines = []
-    for place, group, table in ([(s, group_of(s), by_scene) for s in dict.fromkeys(r["scenario"] for r in summary["rows"])]
+    scenes = sorted({r["scenario"] for r in summary["rows"]}, key=lambda s: (group_of(s) != "training", s))
+    for place, group, table in ([(s, group_of(s), by_scene) for s in scenes]
                                 + [(g, "pooled", by_group) for g in ("training", "test")]):
         if any((place, s) in table for s in strategies):
             lines.append([place, group] + [_rate(table[(place, s)]) + f' ({table[(place, s)]["trials"]})'

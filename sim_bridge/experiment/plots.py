@@ -9,7 +9,7 @@ from pathlib import Path
 
 from sim_bridge.recording import RecordingError, read_recording
 
-STRATEGY_COLOURS = {"qcbr": "#2f55d4", "metric": "#e08a1e", "reactive": "#6b6b6b"}
+STRATEGY_COLOURS = {"qcbr": "#2f55d4", "qcbr-paper": "#8fa8f0", "metric": "#e08a1e", "reactive": "#6b6b6b"}
 REPLAY_FRAMES = 6
 
 
@@ -38,10 +38,13 @@ def _error(row: dict) -> tuple[float, float]:
 def goal_rates(rows: list[dict], path: Path) -> str:
     """Bars of goal rate per strategy and scenario, at the lowest noise level and each
     strategy's smallest case base, with their Wilson intervals."""
+    from sim_bridge.experiment.report import group_of
+
     noise = sorted({r["vision_noise"] for r in rows})[0]
-    scenarios = sorted({r["scenario"] for r in rows})
+    scenarios = sorted({r["scenario"] for r in rows}, key=lambda s: (group_of(s) != "training", s))
     strategies = [s for s in STRATEGY_COLOURS if any(r["strategy"] == s for r in rows)]
     pyplot, fig, (axes,) = _figure(1)
+    fig.set_size_inches(max(4.5, 0.45 * len(scenarios) * (len(strategies) + 1)), 3.8)
     width = 0.8 / max(1, len(strategies))
     for k, strategy in enumerate(strategies):
         for i, scenario in enumerate(scenarios):
@@ -53,7 +56,7 @@ def goal_rates(rows: list[dict], path: Path) -> str:
             axes.bar(i + (k - (len(strategies) - 1) / 2) * width, row["goal_rate"], width,
                      yerr=[[lo], [hi]], capsize=4, color=STRATEGY_COLOURS[strategy],
                      label=strategy if i == 0 else None)
-    axes.set_xticks(range(len(scenarios)), scenarios)
+    axes.set_xticks(range(len(scenarios)), [f"{s}\n({group_of(s)})" for s in scenarios])
     axes.set_ylim(0, 1)
     axes.set_ylabel("goal rate (95 % Wilson interval)")
     axes.set_title(f"goal rate, vision noise {noise:g}")

@@ -47,7 +47,8 @@ def _status(args: argparse.Namespace) -> int:
     try:
         statuses = observe.query_status(cfg, args.manager, args.timeout_s)
     except Unreachable:
-        print(f"error: no manager is running at {', '.join(cfg.connect)}", file=sys.stderr)
+        print(f"error: no manager is running at {', '.join(cfg.connect)}"
+              + (" (or the hub refused these credentials)" if cfg.credentials else ""), file=sys.stderr)
         return 1
     if not statuses:
         print(f"error: no manager answered on {keys.manager_status_key(args.manager)}", file=sys.stderr)

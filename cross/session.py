@@ -55,7 +55,8 @@ def zenoh_config(cfg: SessionConfig) -> zenoh.Config:
 
 
 class Unreachable(ConfigError):
-    """A client session found no router at any of its endpoints (nothing runs there)."""
+    """A client session could not join a router at any of its endpoints: nothing runs there, or
+    the router refused the session's credentials (zenoh tells the two apart only in its logs)."""
 
 
 @contextlib.contextmanager
@@ -73,7 +74,8 @@ def open_session(cfg: SessionConfig) -> Iterator[zenoh.Session]:
         session = zenoh.open(zenoh_config(cfg))
     except zenoh.ZError as exc:
         if cfg.mode == "client" and "Unable to connect" in str(exc):
-            raise Unreachable(f"nothing answers at {', '.join(cfg.connect)}") from None
+            raise Unreachable(f"cannot connect to {', '.join(cfg.connect)}: nothing runs there, "
+                              "or it refused this session's credentials") from None
         raise ConfigError(f"zenoh session (listen {cfg.listen}, connect {cfg.connect}): {exc}") from None
     with session:
         yield session

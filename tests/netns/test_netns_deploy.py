@@ -19,12 +19,13 @@ import sys
 import threading
 import time
 from collections import deque
-from collections.abc import Callable
 from pathlib import Path
 
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "deploy"))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "cross"))
+from cross_harness import wait_for  # noqa: E402
 from deploy_files import (ETC, INSTALLED_CROSS, SYSTEMD, build_wheel, env_file, exec_start,  # noqa: E402
                           fresh_clone, repack, runtime_dependencies, venv_with)
 
@@ -34,16 +35,6 @@ PORT = 7447
 ROBOTS = (1, 2)
 LAPTOP = "robot3"
 OUTCOMES = {"goal", "out", "blocked", "timeout"}
-
-
-def _until(predicate: Callable[[], object], timeout_s: float, every_s: float = 0.2):
-    """The first truthy value of ``predicate`` within ``timeout_s``, else None."""
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if value := predicate():
-            return value
-        time.sleep(every_s)
-    return None
 
 
 def _alive(pid: int) -> bool:
@@ -133,11 +124,11 @@ def test_a_wheel_from_a_fresh_clone_runs_robots_that_join_a_match_and_doctor_fol
         sim = start("sim", exec_start(SYSTEMD / "cross-sim.service", "", sim_env, paths, logs), stdout=subprocess.PIPE)
         results: deque[str] = deque()
         threading.Thread(target=lambda: [results.append(line) for line in sim.stdout], daemon=True).start()
-        assert _until(lambda: net.can_connect(LAPTOP, net.address("sim"), PORT), 60), "the team hub never listened"
+        assert wait_for(lambda: net.can_connect(LAPTOP, net.address("sim"), PORT), 60, 0.2), "the team hub never listened"
         managers = {robot: start_robot(robot) for robot in ROBOTS}
 
         # every robot and role live, seen from the laptop
-        done = _until(all_live, 150, 0.5)
+        done = wait_for(all_live, 150, 0.5)
         assert done is not None, f"never all live: {doctor('blue/1', 'blue/2').stdout}"
         assert problems(done) == [] and "live: sim/bridge" in done.stdout.splitlines()
         assert {"manager blue-1: 6 of 6 processes running", "manager blue-2: 6 of 6 processes running",
@@ -165,7 +156,7 @@ def test_a_wheel_from_a_fresh_clone_runs_robots_that_join_a_match_and_doctor_fol
 
         # robot 2's link down: doctor names it, and robot 1 is still live (in the same report)
         net.link("robot2", up=False)
-        done = _until(lambda: robot_missing(2), 30, 0.2)
+        done = wait_for(lambda: robot_missing(2), 30, 0.2)
         assert done is not None, "doctor never saw robot 2 go"
         assert done.returncode == 1 and live(done).get("blue/1") == roles
         assert len(problems(done)) == 1, done.stdout
@@ -174,7 +165,7 @@ def test_a_wheel_from_a_fresh_clone_runs_robots_that_join_a_match_and_doctor_fol
         # the link back: robot 2 rejoins with the same processes
         net.link("robot2", up=True)
         back = time.monotonic()
-        assert _until(all_live, 30, 0.2) is not None, "robot 2 never rejoined"
+        assert wait_for(all_live, 30, 0.2) is not None, "robot 2 never rejoined"
         rejoined_s = time.monotonic() - back
         assert rejoined_s < 15, rejoined_s
         assert [p["pid"] for p in status("blue-2")["processes"]] == pids[2], "the same processes"
@@ -183,15 +174,15 @@ def test_a_wheel_from_a_fresh_clone_runs_robots_that_join_a_match_and_doctor_fol
         os.kill(manager_pids[2], signal.SIGINT)
         assert managers[2].wait(20) == 0, "the manager stops cleanly on SIGINT, within TimeoutStopSec"
         assert not any(_alive(pid) for pid in pids[2]), "its roles stopped with it"
-        done = _until(lambda: robot_missing(2), 30, 0.2)
+        done = wait_for(lambda: robot_missing(2), 30, 0.2)
         assert done is not None and done.returncode == 1 and live(done).get("blue/1") == roles, done and done.stdout
 
         # started again (after an upgrade, say): every robot and role live again
         managers[2] = start_robot(2)
-        assert _until(all_live, 120, 0.5) is not None, "robot 2 never came back"
+        assert wait_for(all_live, 120, 0.5) is not None, "robot 2 never came back"
 
         # the match plays a trial to its end with these robots
-        outcome = _until(lambda: next((m.group(1) for line in list(results)
+        outcome = wait_for(lambda: next((m.group(1) for line in list(results)
                                        if (m := re.search(r"\boutcome=(\w+)", line))), None), 240, 0.5)
         assert outcome in OUTCOMES, list(results)
     finally:

@@ -36,7 +36,7 @@ def test_a_client_with_a_wrong_or_no_password_cannot_connect(creds, tmp_path, pa
     if password is not None:
         security._write_private(bad, f"blue:{password}\n")
     with open_session(hub_config(port, creds)):
-        with pytest.raises(ConfigError, match="Unable to connect"):
+        with pytest.raises(ConfigError, match="cannot connect to .*refused this session's credentials"):
             with open_session(client_config(port, bad if password else "")):
                 pass
 

@@ -22,15 +22,13 @@ import msgspec
 
 from cross.messages import Action, Assignment, RetrievalRecord
 from processes.field import to_field
-from qcbr.eopra import label_point
 from processes.strategies.case_play import CasePlayer, CasePlayParams, Play, fallback_play, timed
 from processes.strategies.playbook import SITUATIONS, casebase
 from processes.strategies.situation import Situation
 from processes.strategies.team_play import opponents_seen
 from qcbr import cases as qc
-from qcbr.eopra import LABEL_INDEX
+from qcbr.eopra import LABEL_INDEX, label_point
 from qcbr.metric import CLEARANCE_M, MetricRetriever
-
 
 #: The cost threshold the strategy plays with, chosen by goal rate on the training scenes like
 #: Q-CBR's threshold (docs/qcbr-variants.md); Ros et al.'s recalled value is qcbr.metric.COST_THRESHOLD_M.

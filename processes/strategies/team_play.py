@@ -14,9 +14,9 @@ import math
 
 from cross.messages import Action, TeamState
 from processes.field import to_field, to_robot
-from qcbr.eopra import label_point
 from processes.strategies.situation import Situation
 from qcbr import cases as qc
+from qcbr.eopra import label_point
 
 BALL_ACTIONS = ("kick", "pass", "dribble")
 _SAME_ROBOT_M = 1.0  # a seen teammate this close to where it says it is, is that teammate

@@ -38,7 +38,7 @@ from qcbr.eopra import EQ, LABEL_INDEX, label, label_point
 from qcbr.retrieval import DEFAULT_THRESHOLD, Retrieval, Retriever
 from qcbr.reuse import ExecutorView, reuse
 
-#: The threshold of ``qcbr``, chosen by goal rate on the training scenes (docs/qcbr.md).
+#: The threshold of ``qcbr``, chosen by goal rate on the training scenes (docs/qcbr-variants.md).
 TUNED_THRESHOLD = 0.6
 
 

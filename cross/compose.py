@@ -195,6 +195,11 @@ def _check(compose: Compose, path: Path) -> None:
                 if (entry.team, robot, role) in seen:
                     raise ComposeError(f"{path}: {entry.team} robot {robot} runs {role} twice - at `$.robots`")
                 seen.add((entry.team, robot, role))
+    # A role's process is named team-robot-role (processes()): a [[process]] of that name would run beside it.
+    taken = {f"{team}-{robot}-{role}" for team, robot, role in seen} | ({"roles"} if compose.run.single_process else set())
+    for i, proc in enumerate(compose.process):
+        if proc.name in taken:
+            raise ComposeError(f"{path}: process name {proc.name!r} is that of a role's process - at `$.process[{i}].name`")
 
 
 # --- overrides --------------------------------------------------------------------------------

@@ -82,6 +82,8 @@ def test_set_overrides_the_field_its_dotted_path_names(item, check):
         ("[[robots]]\nteam = 'blue'\nrobots = [1]\nroles = ['a', 'b']\nmodule = 'x'\n", "`$.robots[0].module`"),
         ("[[robots]]\nteam = 'Blue'\nrobots = [1]\nroles = ['vision']\n", "`$.robots[0].team`"),
         ("[run\n", "not valid TOML"),
+        ("[[process]]\nname = 'blue-1-vision'\ncommand = ['true']\n[[robots]]\nteam = 'blue'\nrobots = [1]\n"
+         "roles = ['vision']\n", "`$.process[0].name`"),  # the name of a role's process
     ],
 )
 def test_a_bad_compose_file_is_one_line_naming_file_and_field_with_exit_code_2(tmp_path, capsys, text, field):

@@ -63,9 +63,9 @@ class Qcbr(CasePlayer):
 
     def retrieve(self, s: Situation, ball: tuple[float, float]) -> tuple[Play, RetrievalRecord]:
         turn, frame = self._turn(s)
+        c, si = math.cos(turn), math.sin(turn)
 
         def seen(p: tuple[float, float]) -> tuple[float, float]:
-            c, si = math.cos(turn), math.sin(turn)
             return c * p[0] - si * p[1], si * p[0] + c * p[1]
 
         mates = [(m, seen(p)) for m in s.teammates if not m.fallen and (p := teammate_seen(s, m)) is not None]

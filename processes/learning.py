@@ -12,7 +12,8 @@ strategy's shipped base, every case authored. After each decision the
   near-duplicate or added (:func:`qcbr.learned.retain`), and credited with its goal; an added
   case brings its mirror image (``~mirror``, uncredited), as every authored case does;
 - then maintains the base (:func:`qcbr.learned.maintain`), saves it atomically, and gives the
-  strategy the usable cases (:func:`qcbr.learned.usable`) to retrieve from.
+  strategy the usable cases (:func:`qcbr.learned.usable`) to retrieve from, and, with
+  ``rank_by_worth``, what they are worth (:func:`qcbr.learned.preference`).
 
 So a decision process killed at any moment restarts from the last change saved: no retained case
 is lost, and the file is whole.
@@ -36,7 +37,7 @@ from processes.strategies.retained_case import retained_case
 from qcbr.casebase_io import load_learned, save_learned
 from qcbr.cases import CaseBase
 from qcbr.errors import QcbrError
-from qcbr.learned import LearnedCaseBase, LearningPolicy, credit, learned, maintain, retain, usable
+from qcbr.learned import LearnedCaseBase, LearningPolicy, credit, learned, maintain, preference, retain, usable
 from qcbr.mirror import mirror_case
 
 T = TypeVar("T")
@@ -216,9 +217,10 @@ class Learner:
         return credit(base, kept, "goal")
 
     def _teach(self) -> None:
-        """Give the strategy the usable cases; the same case base as last time (a credit that
-        leaves the order as it was) needs no new retriever."""
+        """Give the strategy the usable cases and what they are worth; the same case base as
+        last time (a credit that leaves the order as it was) needs no new retriever."""
         cases = usable(self.base, self.policy)
         if cases is not self._taught:
             self.strategy.use_casebase(cases)
             self._taught = cases
+        self.strategy.retriever.prefer = preference(self.base, self.policy)

@@ -7,7 +7,8 @@ plays credited so far. Every function returns a new base and leaves its argument
 - :func:`credit` counts how an adopted case's play ended (step + 1);
 - :func:`retain` adds a successful play's case, or merges it into a near-duplicate;
 - :func:`maintain` forgets the cases that keep failing and keeps the base within its bound;
-- :func:`usable` is the case base retrieval is given: the most useful cases first.
+- :func:`usable` is the case base retrieval is given: the most useful cases first;
+- :func:`preference` is what retrieval weighs the applicable cases by (``rank_by_worth``).
 
 With no credit anywhere (learning off, or a fresh :func:`learned` base) :func:`usable` returns the
 very ``CaseBase`` it was given, so retrieval is exactly what it is without learning.
@@ -25,6 +26,7 @@ from qcbr.cnd import distance_matrix
 from qcbr.credit import CaseRecord, Outcome, credited, failing, utility, wilson
 from qcbr.eopra import LABEL_INDEX
 from qcbr.errors import QcbrError
+from qcbr.preference import Preference, posterior_worth
 from qcbr.retrieval import REACTIVE_ID
 from qcbr.similarity import score
 
@@ -44,6 +46,9 @@ class LearningPolicy(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     - ``optimistic_ties``: with ``utility_order``, cases of equal utility come in decreasing
       Wilson upper bound, so a case not yet tried goes before one that has only failed (off:
       ties in case-base order only).
+    - ``rank_by_worth``: retrieval plays the worthiest of the first ``rank_depth`` applicable
+      cases of its ranking, worth being the posterior mean success rate with ``prior`` counted
+      as ``prior_weight`` plays (:mod:`qcbr.preference`; off: the ranking's first, as always).
     """
 
     min_uses: Annotated[int, msgspec.Meta(ge=1, le=1_000_000)] = 3
@@ -52,11 +57,17 @@ class LearningPolicy(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     merge_sim: Fraction = 1.0
     utility_order: bool = True
     optimistic_ties: bool = False
+    rank_by_worth: bool = False
+    rank_depth: Annotated[int, msgspec.Meta(ge=1, le=1000)] = 8
+    prior: Fraction = 0.25
+    prior_weight: Annotated[float, msgspec.Meta(gt=0.0, le=1000.0)] = 2.0
 
     def __post_init__(self) -> None:
         # Meta bounds hold for decoded policies; this holds them for constructed ones too.
         for name, low, high in (("min_uses", 1, 1_000_000), ("forget_below", 0.0, 1.0),
-                                ("max_cases", 1, 10_000_000), ("merge_sim", 0.0, 1.0)):
+                                ("max_cases", 1, 10_000_000), ("merge_sim", 0.0, 1.0),
+                                ("rank_depth", 1, 1000), ("prior", 0.0, 1.0),
+                                ("prior_weight", 1e-9, 1000.0)):
             value = getattr(self, name)
             if not low <= value <= high:
                 raise QcbrError(f"learning policy {name} must be in [{low}, {high}], got {value!r}")
@@ -190,6 +201,16 @@ def usable(base: LearnedCaseBase, policy: LearningPolicy) -> CaseBase:
         return base.cases
     order = sorted(range(len(cases)), key=worth.__getitem__, reverse=True)
     return CaseBase(cases=tuple(cases[i] for i in order))
+
+
+def preference(base: LearnedCaseBase, policy: LearningPolicy) -> Optional[Preference]:
+    """What retrieval weighs the applicable cases by, or None (``rank_by_worth`` off): every
+    credited case's posterior worth, ``policy.prior`` for the others."""
+    if not policy.rank_by_worth:
+        return None
+    worth = {case_id: posterior_worth(r.credit.successes, r.credit.uses, policy.prior, policy.prior_weight)
+             for case_id, r in base.records.items() if r.credit.uses}
+    return Preference(worth=worth, default=policy.prior, depth=policy.rank_depth)
 
 
 def _worth(c, optimistic: bool) -> tuple[float, float]:

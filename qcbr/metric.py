@@ -20,7 +20,9 @@ from the case's ball to the scene's ball:
    case has no target).
 
 Applicable cases are ranked by cost ascending, ball similarity descending, then case-base order;
-none gives the reactive case. Constants chosen here ([ours] where the paper does not say):
+none gives the reactive case. A learning robot's retriever plays the worthiest of the ranking's
+first cases instead (:attr:`MetricRetriever.prefer`, :mod:`qcbr.preference`), as the qualitative
+one does. Constants chosen here ([ours] where the paper does not say):
 
 - :data:`COST_THRESHOLD_M` = 1.5 m, the value docs/method.md recalls, applied to the summed cost.
 - :data:`CLEARANCE_M` = 0.25 m: a robot's radius (0.13 m in the original simulator) plus the
@@ -43,6 +45,7 @@ import numpy as np
 
 from qcbr.cases import Case, CaseBase, MetricScene
 from qcbr.errors import QcbrError
+from qcbr.preference import Preference
 from qcbr.retrieval import DEFAULT_TOP, check_top, reactive_case
 
 COST_THRESHOLD_M = 1.5
@@ -149,6 +152,8 @@ class MetricRetriever:
         self.clearance_m = float(clearance_m)
         self.top = check_top(top)
         self.blocks = pack_metric(casebase)
+        #: The learned worth of the cases (qcbr.preference); None: Ros et al.'s ranking exactly.
+        self.prefer: Optional[Preference] = None
 
     @property
     def nbytes(self) -> int:
@@ -204,8 +209,13 @@ class MetricRetriever:
         good = np.flatnonzero(ok)
         if len(good) == 0:
             return metric_fallback(scene)
-        rank = good[np.lexsort((keep[good], q[good], cost[good]))][: max(self.top, 1)]
+        prefer = self.prefer
+        need = max(self.top, 1, prefer.depth if prefer is not None else 1)
+        rank = good[np.lexsort((keep[good], q[good], cost[good]))][:need]
         cases = self.casebase.cases
+        if prefer is not None:
+            k = prefer.pick([cases[block.index[keep[r]]].id for r in rank])
+            rank = np.concatenate((rank[k:k + 1], rank[:k], rank[k + 1:]))
         ranking = tuple(MetricRanked(id=cases[block.index[keep[r]]].id, sim=float(np.exp(-q[r])),
                                      cost_m=float(cost[r])) for r in rank)
         best = rank[0]

@@ -13,7 +13,9 @@ case-base order, and the first is returned. Only cases of the problem's layout (
 and opponents, and a goal if the problem has one) are compared; the others are never candidates.
 
 The ranking reported is the best ``top`` cases among the candidates and the exact matches, in
-that order. :mod:`qcbr.retrieval_reference` is the same algorithm as a plain loop; the two agree
+that order. A retriever given a :class:`~qcbr.preference.Preference` (:attr:`Retriever.prefer`,
+set by a learning robot) plays the worthiest of the ranking's first ``depth`` cases instead of the
+first, and reports it first; without one (the default) retrieval is Algorithm 1 exactly. :mod:`qcbr.retrieval_reference` is the same algorithm as a plain loop; the two agree
 on every input (tested).
 
 How it is fast (see :mod:`qcbr.packing`): for a query, the teammate groups of the block get their
@@ -47,6 +49,7 @@ from qcbr.cnd import CND_MAX_DIST, distance_matrix
 from qcbr.eopra import LABEL_INDEX
 from qcbr.errors import QcbrError
 from qcbr.packing import N_LABELS, ShapeBlock, pack
+from qcbr.preference import Preference
 from qcbr.similarity import Pairing, check_matching, object_count, score, simq
 
 #: SimQ must exceed this for a case to be a candidate. The paper gives no value; 0.75 means that,
@@ -154,6 +157,8 @@ class Retriever:
         self.matching = check_matching(matching)
         self.top = check_top(top)
         self.blocks = pack(casebase)
+        #: The learned worth of the cases (see the module docstring); None: Algorithm 1 exactly.
+        self.prefer: Optional[Preference] = None
 
     @property
     def blocks(self) -> dict[tuple[int, int, bool], ShapeBlock]:
@@ -180,16 +185,21 @@ class Retriever:
         mates = tuple(li[t] for t in problem.teammates)
         opponents = [li[o] for o in problem.opponents]
         goal = None if problem.goal is None else li[problem.goal]
+        prefer = self.prefer
+        need = max(self.top, 1, prefer.depth if prefer is not None else 1)
         if block.size <= SCAN_MAX_ROWS:
-            ranked = plan.scan(mates, li[problem.ball], opponents, max(self.top, 1), goal)
+            ranked = plan.scan(mates, li[problem.ball], opponents, need, goal)
         else:
             batches = plan.schedule(mates)
             tables = plan.tables(li[problem.ball], opponents)
             goal_row = None if goal is None else distance_matrix()[goal]
-            ranked = _rank(block, batches, tables, plan.limit, max(self.top, 1), goal_row)
+            ranked = _rank(block, batches, tables, plan.limit, need, goal_row)
         if not ranked:
             return fallback(problem)
         cases = self.casebase.cases
+        if prefer is not None:
+            k = prefer.pick([cases[i].id for _, i, _ in ranked])
+            ranked = [ranked[k], *ranked[:k], *ranked[k + 1:]]
         chosen = cases[ranked[0][1]]
         s = score(problem, chosen.problem, self.matching)
         n = object_count(problem)

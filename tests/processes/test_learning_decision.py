@@ -21,7 +21,7 @@ from processes.params_check import check_robots_params
 from processes.strategies.qcbr import Qcbr
 from qcbr.casebase_io import load_learned, save_learned
 from qcbr.cases import CaseBase
-from qcbr.learned import learned
+from qcbr.learned import credit, learned
 from role_chain import _roles
 from role_scenes import coordinator_view
 from sim_bridge.scenario import load_scenario
@@ -211,3 +211,15 @@ def test_a_frozen_learner_plays_from_its_file_and_changes_nothing(tmp_path) -> N
     assert any(len(load_learned(str(casebase_path(str(taught), "blue", r))).cases) for r in (1, 2))
     play_trials("midfield", 7, range(1), "qcbr", {"folder": str(frozen), "frozen": True})
     assert {r: casebase_path(str(frozen), "blue", r).read_bytes() for r in (1, 2)} == before
+
+
+def test_rank_by_worth_reaches_the_strategy_and_is_off_by_default(tmp_path) -> None:
+    player = Qcbr()
+    path = casebase_path(str(tmp_path), "blue", 1)
+    first = player.retriever.casebase.cases[0].id
+    save_learned(credit(learned(player.retriever.casebase), first, "goal"), str(path))
+    Learner(player, "blue", 1, LearningParams(folder=str(tmp_path), policy={"rank_by_worth": True}), [1, 2])
+    assert player.retriever.prefer.worth == {first: pytest.approx(1.5 / 3)}
+    plain = Qcbr()
+    Learner(plain, "blue", 1, LearningParams(folder=str(tmp_path)), [1, 2])
+    assert plain.retriever.prefer is None

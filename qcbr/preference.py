@@ -1,0 +1,54 @@
+"""Which applicable case to play when the case base has learned what its cases are worth
+(docs/learning.md §3, "Worth in the ranking").
+
+Algorithm 1 (and the metric method's ranking) orders the applicable cases by similarity and cost
+alone: a case that matches exactly is returned at once, however often it has failed. A
+:class:`Preference` weighs the first ``depth`` cases of that ranking by their *worth*, the
+posterior mean of their success rate under a prior of ``prior`` success weighted as
+``prior_weight`` plays::
+
+    worth = (successes + prior_weight * prior) / (uses + prior_weight)
+
+and the retriever plays the worthiest, ties in the ranking's own order. A case never played is
+worth ``prior`` (``default``): a case that keeps failing falls below the untried ones, and a case
+that scores rises above them, so the team stops replaying an exact match that loses and keeps
+playing a near match that wins. With no preference the retrievers are exactly Algorithm 1 and
+Ros et al.'s ranking.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+from qcbr.errors import QcbrError
+
+
+@dataclass(frozen=True)
+class Preference:
+    """``worth`` of the cases that have a record, by case id; ``default`` for the others;
+    ``depth`` how many of the ranking's first cases are weighed (at least 1)."""
+
+    worth: Mapping[str, float]
+    default: float
+    depth: int
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.depth, int) and self.depth >= 1):
+            raise QcbrError(f"preference depth must be an integer >= 1, got {self.depth!r}")
+
+    def pick(self, ids: Sequence[str]) -> int:
+        """The position, among the first :attr:`depth` of ``ids`` (a ranking, best first), of
+        the worthiest case; the first of equals. ``ids`` must not be empty."""
+        worth, default = self.worth, self.default
+        best, best_worth = 0, worth.get(ids[0], default)
+        for i in range(1, min(self.depth, len(ids))):
+            w = worth.get(ids[i], default)
+            if w > best_worth:
+                best, best_worth = i, w
+        return best
+
+
+def posterior_worth(successes: float, uses: int, prior: float, prior_weight: float) -> float:
+    """The posterior mean success rate: ``prior`` counted as ``prior_weight`` plays."""
+    return (successes + prior_weight * prior) / (uses + prior_weight)

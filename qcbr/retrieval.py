@@ -15,7 +15,12 @@ and opponents, and a goal if the problem has one) are compared; the others are n
 The ranking reported is the best ``top`` cases among the candidates and the exact matches, in
 that order. A retriever given a :class:`~qcbr.preference.Preference` (:attr:`Retriever.prefer`,
 set by a learning robot) plays the worthiest of the ranking's first ``depth`` cases instead of the
-first, and reports it first; without one (the default) retrieval is Algorithm 1 exactly. :mod:`qcbr.retrieval_reference` is the same algorithm as a plain loop; the two agree
+first, and reports it first; without one (the default) retrieval is Algorithm 1 exactly.
+
+A problem is a handful of labels out of 49 each, and a robot meets the same ones again and again
+while a scene changes slowly: a retriever made with ``memo=N`` keeps the retrievals of the last N
+distinct problems and answers a repeated problem from them (the same Retrieval object: it is
+immutable). Only Q-CBR can do this; a metric scene never repeats exactly. :mod:`qcbr.retrieval_reference` is the same algorithm as a plain loop; the two agree
 on every input (tested).
 
 How it is fast (see :mod:`qcbr.packing`): for a query, the teammate groups of the block get their
@@ -134,6 +139,13 @@ def check_threshold(threshold: float) -> float:
     return float(threshold)
 
 
+def check_memo(memo: int) -> int:
+    """``memo`` if it is a non-negative integer; otherwise a QcbrError."""
+    if not (isinstance(memo, int) and not isinstance(memo, bool) and memo >= 0):
+        raise QcbrError(f"memo must be a non-negative integer, got {memo!r}")
+    return memo
+
+
 def check_top(top: int) -> int:
     """``top`` if it is a non-negative integer; otherwise a QcbrError."""
     if not (isinstance(top, int) and top >= 0):
@@ -151,14 +163,25 @@ class Retriever:
     """Algorithm 1 over one case base, packed once at construction."""
 
     def __init__(self, casebase: CaseBase, threshold: float = DEFAULT_THRESHOLD,
-                 matching: str = "best", top: int = DEFAULT_TOP) -> None:
+                 matching: str = "best", top: int = DEFAULT_TOP, memo: int = 0) -> None:
         self.casebase = casebase
         self.threshold = check_threshold(threshold)
         self.matching = check_matching(matching)
         self.top = check_top(top)
+        self.memo = check_memo(memo)
+        self._memo: dict[Problem, Retrieval] = {}
         self.blocks = pack(casebase)
-        #: The learned worth of the cases (see the module docstring); None: Algorithm 1 exactly.
-        self.prefer: Optional[Preference] = None
+        self.prefer = None
+
+    @property
+    def prefer(self) -> Optional[Preference]:
+        """The learned worth of the cases (see the module docstring); None: Algorithm 1 exactly."""
+        return self._prefer
+
+    @prefer.setter
+    def prefer(self, prefer: Optional[Preference]) -> None:
+        self._prefer = prefer
+        self._memo.clear()  # what was retrieved under another worth may not be retrieved now
 
     @property
     def blocks(self) -> dict[tuple[int, int, bool], ShapeBlock]:
@@ -169,6 +192,7 @@ class Retriever:
     def blocks(self, blocks: dict[tuple[int, int, bool], ShapeBlock]) -> None:
         self._blocks = blocks
         self._plans = {layout: _Plan(b, self.threshold, self.matching) for layout, b in blocks.items()}
+        self._memo.clear()
 
     @property
     def nbytes(self) -> int:
@@ -177,6 +201,17 @@ class Retriever:
 
     def retrieve(self, problem: Problem) -> Retrieval:
         """Retrieve the case for ``problem`` by Algorithm 1 (see the module docstring)."""
+        if not self.memo:
+            return self._retrieve(problem)
+        found = self._memo.get(problem)
+        if found is None:
+            found = self._retrieve(problem)
+            if len(self._memo) >= self.memo:
+                del self._memo[next(iter(self._memo))]  # the problem remembered longest ago
+            self._memo[problem] = found
+        return found
+
+    def _retrieve(self, problem: Problem) -> Retrieval:
         block = self._blocks.get(problem.layout)
         if block is None:
             return fallback(problem)

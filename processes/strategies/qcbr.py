@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Literal
+from typing import Annotated, Literal
 
 import msgspec
 
@@ -55,6 +55,9 @@ class QcbrParams(CasePlayParams, kw_only=True, forbid_unknown_fields=True):
     frame: Literal["body", "attack"] = "attack"
     anchor: Literal["coordinator", "ball"] = "ball"
     goal: bool = False  # the opponent goal as an object of the problem (docs/qcbr-variants.md)
+    # Retrievals of this many recent problems are kept and a repeated problem answered from them
+    # (qcbr.retrieval, "memo"): the same decisions, sooner; 0 scores every problem afresh.
+    retrieval_memo: Annotated[int, msgspec.Meta(ge=0, le=100_000)] = 256
 
 
 #: What ``qcbr-paper`` changes in :class:`QcbrParams`: the method as the paper prints it.
@@ -67,7 +70,8 @@ class Qcbr(CasePlayer):
         self.name = name
         path = Path(self.p.situations) if self.p.situations else SITUATIONS
         self.retriever = Retriever(casebase(path, self.p.frame, self.p.anchor, self.p.goal),
-                                   threshold=self.p.threshold, matching=self.p.matching)
+                                   threshold=self.p.threshold, matching=self.p.matching,
+                                   memo=self.p.retrieval_memo)
 
     def retrieve(self, s: Situation, ball: tuple[float, float]) -> tuple[Play, RetrievalRecord]:
         turn, frame = self._turn(s)
@@ -176,7 +180,8 @@ class Qcbr(CasePlayer):
     def use_casebase(self, base: CaseBase) -> None:
         """Retrieve from ``base`` from now on (a learning robot's usable cases); the play under
         way goes on."""
-        self.retriever = Retriever(base, threshold=self.p.threshold, matching=self.p.matching)
+        self.retriever = Retriever(base, threshold=self.p.threshold, matching=self.p.matching,
+                                   memo=self.p.retrieval_memo)
 
 
 def _label(p: tuple[float, float]) -> str:

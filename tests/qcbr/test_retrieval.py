@@ -198,3 +198,32 @@ def test_generated_bases_agree_with_the_reference():
     r = Retriever(cb)
     for problem, _ in random_scenes(25, np.random.default_rng(8)):
         assert r.retrieve(problem) == retrieve_reference(cb, problem)
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.integers(1, 300), st.integers(0, 2**32 - 1), st.integers(0, 2), st.integers(0, 2), st.integers(1, 6))
+def test_a_memo_answers_exactly_as_scoring_afresh(n, seed, mates, opps, memo):
+    rng = np.random.default_rng(seed)
+    cb = generate_casebase(n, rng, mates, opps)
+    problems = [p for p, _ in random_scenes(6, rng, mates, opps)] + [c.problem for c in cb.cases[:3]]
+    remembering, afresh = Retriever(cb, memo=memo), Retriever(cb)
+    for problem in problems + problems[::-1] + problems:  # repeats, some already evicted
+        assert remembering.retrieve(problem) == afresh.retrieve(problem)
+    assert len(remembering._memo) <= memo
+
+
+def test_a_memo_repeats_the_very_retrieval_and_forgets_it_when_worth_changes():
+    from qcbr.preference import Preference
+    cb = base(case("exact", ["l,f"], "f,c", ["rf,f"]), case("near", ["lf,f"], "f,c", ["rf,f"]))
+    r = Retriever(cb, memo=4)
+    problem = Problem(teammates=("l,f",), ball="f,c", opponents=("rf,f",))
+    first = r.retrieve(problem)
+    assert r.retrieve(problem) is first and first.case_id == "exact"
+    r.prefer = Preference(worth={"exact": 0.0}, default=0.25, depth=4)
+    assert r.retrieve(problem).case_id == "near"
+
+
+@pytest.mark.parametrize("memo", [-1, 1.5, True])
+def test_a_bad_memo_is_refused(memo):
+    with pytest.raises(QcbrError, match="memo"):
+        Retriever(base(case("a", ["l,f"], "f,c", ["rf,f"])), memo=memo)

@@ -18,6 +18,7 @@ from processes.case_sharing import CaseShare
 from processes.decision import Decision, DecisionParams, DecisionRoleParams
 from processes.learning import Learner, LearningParams, casebase_path
 from processes.params_check import check_robots_params
+from processes.strategies.playbook import SITUATIONS
 from processes.strategies.qcbr import Qcbr
 from qcbr.casebase_io import load_learned, save_learned
 from qcbr.cases import CaseBase
@@ -30,6 +31,8 @@ from sim_bridge.transport import Bridge
 
 OPPONENTS = {"red/1": "goalie", "red/2": "defender"}
 MAX_TICKS = 2400
+
+SHIPPED_DATA = SITUATIONS.parent
 
 
 def _answer(loop: NodeLoop, bridge: Bridge, obs, trial: int) -> None:
@@ -223,3 +226,15 @@ def test_rank_by_worth_reaches_the_strategy_and_is_off_by_default(tmp_path) -> N
     plain = Qcbr()
     Learner(plain, "blue", 1, LearningParams(folder=str(tmp_path)), [1, 2])
     assert plain.retriever.prefer is None
+
+
+def test_the_shipped_empty_playbook_starts_both_methods_with_no_case(tmp_path) -> None:
+    from processes.strategies.metric import Metric, MetricParams
+    from processes.strategies.qcbr import QcbrParams
+    empty = str(SHIPPED_DATA / "no-situations.toml")
+    scene, _ = coordinator_view("kickoff-pass-right")
+    for player in (Qcbr(QcbrParams(situations=empty)), Metric(MetricParams(situations=empty))):
+        assert player.retriever.casebase.cases == ()
+        assert player.decide(scene).retrieval.fallback
+        Learner(player, "blue", 1, LearningParams(folder=str(tmp_path / player.name)), [1, 2])
+        assert player.retriever.casebase.cases == ()

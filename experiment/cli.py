@@ -366,9 +366,8 @@ def _report(plan, runner, console, plots: bool, learning=None) -> None:
     records = load_records(plan.out)
     extra = {}
     if learning is not None:
-        start = max((r.casebase_size for r in records), default=0)
         extra["learning"] = {"curve": learning_report.curve(records, learning.cells),
-                             "bases": learning_report.final_bases(learning.folders, start)}
+                             "bases": learning_report.final_bases(learning.folders)}
         shown = learning_report.names(learning.cells)
         records = [msgspec.structs.replace(r, strategy=shown.get(r.strategy, r.strategy)) for r in records]
     summary = {**report.summarise(records), **extra}

@@ -27,9 +27,10 @@ def curve(records: list[TrialRecord], cells: dict[str, tuple[str, int]]) -> list
     return sorted(points, key=lambda p: (p["strategy"], p["training_trials"]))
 
 
-def final_bases(folders: dict[str, Path], start_cases: int) -> list[dict]:
+def final_bases(folders: dict[str, Path]) -> list[dict]:
     """Per strategy and robot, the case base of its newest snapshot: how many cases, by origin,
-    how many of the ``start_cases`` it began with were forgotten, and utility quantiles."""
+    how many maintenance deleted (forgotten, or evicted to keep the bound: the base's own
+    counts, so right whatever the stream started from), and utility quantiles."""
     from qcbr.casebase_io import load_learned
     from qcbr.credit import utility
 
@@ -47,7 +48,7 @@ def final_bases(folders: dict[str, Path], start_cases: int) -> list[dict]:
             utilities = [utility(base.records[c.id].credit) if c.id in base.records else 0.0 for c in base.cases.cases]
             rows.append({"strategy": strategy, "robot": path.stem, "training_trials": int(snapshots[-1].name),
                          "cases": len(base.cases.cases), **origins,
-                         "forgotten": start_cases - origins["authored"] - origins["merged"],
+                         "forgotten": base.forgotten + base.evicted,
                          "utility_q": [quantile(utilities, q) for q in (0.1, 0.5, 0.9)]})
     return rows
 

@@ -63,3 +63,20 @@ def test_a_stream_with_its_own_learning_policy_starts_from_the_strategy_without_
     cells = learn.evaluation_cells(plan, [stream])
     assert cells["qcbr:threshold=0.7"] == (stream.strategy, 0)
     assert learn.learning_cell(stream.strategy, stream.snapshot(200), True) in cells
+
+
+def test_the_final_case_base_table_counts_what_maintenance_deleted_whatever_the_start(tmp_path):
+    import msgspec
+
+    from experiment.learning_report import final_bases
+    from qcbr.casebase_io import save_learned
+    from qcbr.cases import Case, CaseBase, Kick, Problem, Solution
+    from qcbr.learned import learned
+
+    one = Case(id="kept", problem=Problem(teammates=(), ball="f,c", opponents=()),
+               solution=Solution(coordinator=(Kick(),), teammates=()))
+    base = msgspec.structs.replace(learned(CaseBase(cases=(one,))), forgotten=3, evicted=1)
+    (tmp_path / "snapshots" / "000100").mkdir(parents=True)
+    save_learned(base, str(tmp_path / "snapshots" / "000100" / "blue-1.json"))
+    (row,) = final_bases({"qcbr": tmp_path})
+    assert (row["robot"], row["training_trials"], row["cases"], row["authored"], row["forgotten"]) == ("blue-1", 100, 1, 1, 4)

@@ -367,7 +367,8 @@ def _report(plan, runner, console, plots: bool, learning=None) -> None:
     extra = {}
     if learning is not None:
         extra["learning"] = {"curve": learning_report.curve(records, learning.cells),
-                             "bases": learning_report.final_bases(learning.folders)}
+                             "bases": learning_report.final_bases(learning.folders),
+                             "training_throughput": learning.training.figures()}
         shown = learning_report.names(learning.cells)
         records = [msgspec.structs.replace(r, strategy=shown.get(r.strategy, r.strategy)) for r in records]
     summary = {**report.summarise(records), **extra}
@@ -376,6 +377,8 @@ def _report(plan, runner, console, plots: bool, learning=None) -> None:
                       "throughput": runner.throughput.figures()}
     report.write(summary, plan.out)
     report.print_table(summary)
+    if learning is not None:
+        print("training " + learning.training.line())
     print(runner.throughput.line())
     if plots:
         from experiment import plots as pictures

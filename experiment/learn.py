@@ -35,6 +35,7 @@ import msgspec
 from experiment.results import load_records
 from experiment.run import CASE_STRATEGIES, Plan, Runner
 from experiment.strategy_cells import parse_strategy
+from experiment.throughput import Throughput
 
 #: The seed of the training trials; the evaluation's (``--seed``, 1 by default) must differ.
 TRAINING_SEED = 7
@@ -95,6 +96,7 @@ class Stream:
         self.folder = stream_folder(plan.evaluation.out, strategy)
         self.live = self.folder / "live"
         self.chunks = schedule(plan.evaluation.scenarios, plan.trials, plan.every)
+        self.played_s: list[float] = []  # simulated seconds of each training trial this run played
 
     def snapshot(self, done: int) -> Path:
         return self.folder / "snapshots" / f"{done:06d}"
@@ -121,6 +123,7 @@ class Stream:
                 return
             self._take_snapshot(after)
             self._ledger(chunk, after)
+            self.played_s += [r.t_outcome_s for r in load_records(self.folder / "chunks" / f"{chunk.index:05d}")]
 
     def _restore(self, done: int) -> None:
         if self.live.exists():
@@ -200,21 +203,28 @@ def run(plan: LearnPlan, shutdown, on_chunk: Callable[[str], None] = print) -> t
 
     for s in streams:
         s.on_chunk = said
-    with ThreadPoolExecutor(max(1, min(plan.evaluation.jobs, len(streams))), thread_name_prefix="stream") as pool:
+    jobs = max(1, min(plan.evaluation.jobs, len(streams)))
+    training = Throughput(jobs=jobs)
+    training.start()
+    with ThreadPoolExecutor(jobs, thread_name_prefix="stream") as pool:
         for future in [pool.submit(s.run) for s in streams]:
             future.result()
+    training.stop()
+    for t in (t for s in streams for t in s.played_s):
+        training.count(t)
     cells = evaluation_cells(plan, streams)
     others = [s for s in plan.evaluation.strategies if parse_strategy(s)[0] not in CASE_STRATEGIES]
     runner = Runner(msgspec.structs.replace(plan.evaluation, strategies=list(cells) + others), shutdown)
     if not shutdown:
         runner.run()
-    return runner, Learned(cells, {s.strategy: s.folder for s in streams})
+    return runner, Learned(cells, {s.strategy: s.folder for s in streams}, training)
 
 
 @dataclass(frozen=True)
 class Learned:
-    """A learning run for its report: each evaluation cell's stream and training trials, and each
-    stream's folder."""
+    """A learning run for its report: each evaluation cell's stream and training trials, each
+    stream's folder, and what the training trials this run played cost (the streams at once)."""
 
     cells: dict[str, tuple[str, int]]
     folders: dict[str, Path]
+    training: Throughput

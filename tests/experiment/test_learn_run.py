@@ -59,3 +59,6 @@ def test_a_killed_learning_run_resumes_without_counting_a_training_trial_twice(t
     report = json.loads((out / "report.json").read_text())
     assert [(p["strategy"], p["training_trials"], p["trials"]) for p in report["learning"]["curve"]] == [
         ("qcbr", 0, 1), ("qcbr", 3, 1)]
+    # the resumed run played chunks 1 and 2 (chunk 0 was snapshotted before the kill), and says so
+    training = report["learning"]["training_throughput"]
+    assert training["trials"] == 2 and training["sim_s"] > 0 and training["trials_per_hour"] > 0

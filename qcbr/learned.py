@@ -17,7 +17,7 @@ very ``CaseBase`` it was given, so retrieval is exactly what it is without learn
 from __future__ import annotations
 
 from itertools import permutations
-from typing import Annotated, Optional
+from typing import Annotated, Literal, Optional
 
 import msgspec
 
@@ -47,8 +47,11 @@ class LearningPolicy(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
       Wilson upper bound, so a case not yet tried goes before one that has only failed (off:
       ties in case-base order only).
     - ``rank_by_worth``: retrieval plays the worthiest of the first ``rank_depth`` applicable
-      cases of its ranking, worth being the posterior mean success rate with ``prior`` counted
-      as ``prior_weight`` plays (:mod:`qcbr.preference`; off: the ranking's first, as always).
+      cases of its ranking (:mod:`qcbr.preference`; off: the ranking's first, as always). With
+      ``worth = "mean"`` a case is worth the posterior mean success rate, ``prior`` counted as
+      ``prior_weight`` plays, so an untried case goes before one that has failed (exploring);
+      with ``"lower"`` its utility (the Wilson lower bound), so an untried case is worth 0 and
+      only a case that has scored goes before the ranking's first (exploiting).
     """
 
     min_uses: Annotated[int, msgspec.Meta(ge=1, le=1_000_000)] = 3
@@ -61,6 +64,7 @@ class LearningPolicy(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     rank_depth: Annotated[int, msgspec.Meta(ge=1, le=1000)] = 8
     prior: Fraction = 0.25
     prior_weight: Annotated[float, msgspec.Meta(gt=0.0, le=1000.0)] = 2.0
+    worth: Literal["mean", "lower"] = "mean"
 
     def __post_init__(self) -> None:
         # Meta bounds hold for decoded policies; this holds them for constructed ones too.
@@ -205,9 +209,12 @@ def usable(base: LearnedCaseBase, policy: LearningPolicy) -> CaseBase:
 
 def preference(base: LearnedCaseBase, policy: LearningPolicy) -> Optional[Preference]:
     """What retrieval weighs the applicable cases by, or None (``rank_by_worth`` off): every
-    credited case's posterior worth, ``policy.prior`` for the others."""
+    credited case's worth (``policy.worth``), and that of a case never played for the others."""
     if not policy.rank_by_worth:
         return None
+    if policy.worth == "lower":
+        worth = {case_id: utility(r.credit) for case_id, r in base.records.items() if r.credit.uses}
+        return Preference(worth=worth, default=0.0, depth=policy.rank_depth)
     worth = {case_id: posterior_worth(r.credit.successes, r.credit.uses, policy.prior, policy.prior_weight)
              for case_id, r in base.records.items() if r.credit.uses}
     return Preference(worth=worth, default=policy.prior, depth=policy.rank_depth)

@@ -118,3 +118,14 @@ def test_no_preference_without_rank_by_worth():
 def test_bad_policy_values_are_refused(field, value):
     with pytest.raises(QcbrError, match=field):
         LearningPolicy(**{field: value})
+
+
+def test_lower_worth_keeps_the_ranking_s_first_until_a_case_has_scored():
+    cb = CaseBase(cases=(qcase("exact", "l,f"), qcase("near", "lf,f")))
+    policy = LearningPolicy(rank_by_worth=True, worth="lower")
+    r = Retriever(cb)
+    r.prefer = preference(credit(learned(cb), "exact", "lost"), policy)
+    assert r.retrieve(PROBLEM).case_id == "exact"  # a loss and an untried case are both worth 0
+    r.prefer = preference(credit(credit(learned(cb), "exact", "lost"), "near", "goal"), policy)
+    assert r.retrieve(PROBLEM).case_id == "near"
+    assert r.prefer.default == 0.0 and r.prefer.worth["near"] > 0.0

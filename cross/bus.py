@@ -76,6 +76,8 @@ class Publisher:
             inbox.put((subscription, self.key, message))
         if self.remote:
             self._zenoh.put(encode(message))
+        if (tap := self.bus.tap) is not None:
+            tap(self.key, message)
 
 
 class Bus:
@@ -87,6 +89,10 @@ class Bus:
         self._subscriptions: list[Subscription] = []
         self._publishers: list[Publisher] = []
         self._zenoh_subscribers: list = []
+        self.tap: Callable[[str, Message], None] | None = None
+        """Called with ``(key, message)`` of every message this process's own publishers put, on
+        the publishing thread, when set: a read-only look at the process's traffic (the view
+        stream's, :mod:`cross.view.stream`), which delivers nothing and never changes the run."""
 
     def subscribe(self, key: str, kind: type[Message], deliver: Deliver, decoder: Decoder) -> None:
         """Hand ``deliver`` every message on ``key`` (a key expression) of type ``kind``, from

@@ -5,7 +5,9 @@ then ``cross/sim/truth``, ``cross/sim/referee`` and last ``cross/sim/clock`` (th
 ``cross/<team>/<robot>/control/command`` and ``cross/<team>/<robot>/vision/head`` into the
 :class:`~sim_bridge.commands.Commands`. Every ``HEARTBEAT_PERIOD_S`` it publishes a
 :class:`~cross.messages.Heartbeat` on ``cross/sim/bridge/heartbeat`` counting the payloads it
-refused, which the manager shows in status. Roles hosted in this process (a single-process
+refused, which the manager shows in status, and, only while a viewer subscribes, the view stream
+``cross/sim/view`` (:mod:`cross.view.stream`: a snapshot of the match at most 20 times a second,
+in place of every message for the viewer). Roles hosted in this process (a single-process
 launch) are on the same bus, so they and the simulator hand each other the messages themselves.
 """
 
@@ -19,6 +21,7 @@ from cross import keys
 from cross.bus import Bus, decoder_for
 from cross.messages import Camera, Clock, Command, Head, Heartbeat, Imu, Message, Odometry, Referee, Truth
 from cross.node import HEARTBEAT_PERIOD_S, NodeLoop
+from cross.view.stream import ViewStream
 from sim_bridge.commands import Commands
 from sim_bridge.constants import CONTROL_DT_S
 from sim_bridge.trial import Observation
@@ -50,6 +53,7 @@ class Bridge:
         self._clock = bus.publisher(keys.SIM_CLOCK, Clock)
         self._token = None if bus.session is None else bus.session.liveliness().declare_token(keys.SIM_LIVELINESS)
         self._heartbeat = bus.publisher(keys.SIM_HEARTBEAT, Heartbeat, lossless=False, express=False)
+        self._view = ViewStream(bus)
         self._beat_at = 0.0
         self._tick = -1
         self._inputs = self._ticks = 0
@@ -67,8 +71,10 @@ class Bridge:
         return take
 
     def beat(self) -> None:
-        """Publish the bridge's heartbeat if one is due (every HEARTBEAT_PERIOD_S of wall time)."""
+        """Publish the bridge's heartbeat if one is due (every HEARTBEAT_PERIOD_S of wall time),
+        and the view stream's snapshot if one is due (at most 20 a second, only while watched)."""
         now = time.monotonic()
+        self._view.offer(now)
         if now < self._beat_at:
             return
         self._beat_at = now + HEARTBEAT_PERIOD_S

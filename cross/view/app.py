@@ -20,9 +20,10 @@ import msgspec
 from cross import field
 from cross.config import COMPACT_RUNTIME, ConfigError, SessionConfig, add_session_flags, session_config
 from cross.session import open_session
-from cross.view.live import STATUS_PERIOD_S, MatchState, Slots, subscriptions
+from cross.view.live import STATUS_PERIOD_S, MatchState, Slots
 from cross.view.replay import read_replay
 from cross.view.server import WebServer, bind
+from cross.view.sources import CHOOSE_PERIOD_S, Sources
 
 DEFAULT_LISTEN = "127.0.0.1:8765"
 MAX_HZ = 20.0
@@ -106,13 +107,14 @@ async def _serve(server: WebServer, session, state: MatchState | None, args: arg
         loop.add_signal_handler(signum, stop.set)
     await server.start()
     tasks = []
-    subscribers = []
+    sources = None
     try:
         if session is not None:
             slots = Slots(lambda: _wake_from_zenoh(loop, wake))
-            subscribers = [session.declare_subscriber(key, hand_off) for key, hand_off in subscriptions(slots)]
+            sources = Sources(session, slots, state)
             tasks = [asyncio.create_task(_push(server, slots, state, wake, 1.0 / args.max_hz)),
-                     asyncio.create_task(_poll_status(session, state, wake, args.manager))]
+                     asyncio.create_task(_poll_status(session, state, wake, args.manager)),
+                     asyncio.create_task(_choose(sources))]
         await stop.wait()
     finally:
         for task in tasks:
@@ -120,8 +122,8 @@ async def _serve(server: WebServer, session, state: MatchState | None, args: arg
         for task in tasks:
             with contextlib.suppress(asyncio.CancelledError):
                 await task
-        for subscriber in subscribers:
-            subscriber.undeclare()
+        if sources is not None:
+            sources.close()
         await server.stop()
     print("view: stopped", file=sys.stderr, flush=True)
     return 0
@@ -149,6 +151,12 @@ async def _push(server: WebServer, slots: Slots, state: MatchState, wake: asynci
             continue
         state.take(slots)
         server.broadcast(state.frame().decode())
+
+
+async def _choose(sources: Sources) -> None:
+    while True:
+        sources.choose()
+        await asyncio.sleep(CHOOSE_PERIOD_S)
 
 
 async def _poll_status(session, state: MatchState, wake: asyncio.Event, manager: str) -> None:

@@ -42,7 +42,8 @@ def _assert_drawn_where(drawn: dict, truth: Truth) -> None:
 
 def _live_complete(drawn: dict) -> dict | None:
     ready = (len(drawn.get("robots", [])) == 4 and drawn.get("ball") and drawn.get("cases")
-             and drawn["latency"]["n"] >= 100 and len(drawn.get("beliefs", [])) == 4)
+             and drawn["latency"]["n"] >= 100 and len(drawn.get("beliefs", [])) == 4
+             and drawn.get("source") == "stream")  # the simulator's view stream, not every message
     return drawn if ready else None
 
 

@@ -78,8 +78,9 @@ def test_the_viewer_puts_nothing_on_the_network_it_watches(tmp_path):
         relaying.start()
         try:
             with viewer("--listen", "127.0.0.1:0", "--zenoh-connect", hub) as (_, url):
-                seen = _frames_until(url, lambda f: f["truth"] and len([r for r in f["robots"] if "pose" in r]) == 4, 90)
-                assert seen, "the viewer never showed the launch's truth and four robots' poses"
+                seen = _frames_until(url, lambda f: f["truth"] and len([r for r in f["robots"] if "pose" in r]) == 4
+                                     and f["source"] == "stream", 90)
+                assert seen, "the viewer never showed the launch's truth and four robots' poses from the view stream"
                 _frames_until(url, lambda f: False, 3.0)  # a page connected for 3 s more: frames pushed, status polled
         finally:
             stop.set()

@@ -54,7 +54,7 @@ function render() {
   showReferee(page.state.referee);
   showCases(page.state.robots || []);
   showProcesses(page.state.status || [], page.state.status_age_s);
-  mirror({referee: page.state.referee, status_age_s: page.state.status_age_s});
+  mirror({referee: page.state.referee, status_age_s: page.state.status_age_s, source: page.state.source});
 }
 
 function coordinators(robots) {
@@ -139,7 +139,8 @@ function mirror(extra) {
   }, extra);
   $("drawn").textContent = JSON.stringify(drawn);
   const lat = drawn.latency;
-  $("latency").textContent = lat.n ? `truth to screen: p50 ${fixed(lat.p50_ms, 0)} ms, p95 ${fixed(lat.p95_ms, 0)} ms (${lat.n} frames)` : "";
+  const source = drawn.source ? `; read from ${drawn.source === "stream" ? "the view stream" : drawn.source}` : "";
+  $("latency").textContent = lat.n ? `truth to screen: p50 ${fixed(lat.p50_ms, 0)} ms, p95 ${fixed(lat.p95_ms, 0)} ms (${lat.n} frames)${source}` : "";
 }
 
 function showReferee(ref) {

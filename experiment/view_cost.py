@@ -7,8 +7,13 @@ Two figures (docs/view.md), each with one headless Chromium showing the page:
   percentage of one core (target <= 5), and the browser's beside it;
 - **lockstep**: the same seeded lockstep launch (``--trials``, single-process) played twice, alone
   and with the viewer and a browser; the CPU seconds per simulated second of the launch alone,
-  of the launch with the viewer (the launch's own part grows: the simulator now encodes what the
-  viewer subscribes to), and the percentage added (target <= 5), with and without the browser.
+  of the launch with the viewer (the launch's own part grows: the simulator keeps and sends the
+  view stream, at most 20 snapshots a second), and the percentage added (target <= 5), with and
+  without the browser.
+
+Each figure with a viewer also lists ``viewer_sources``: what the viewer read, in order
+(``["stream"]``: the simulator's view stream throughout; a ``"messages"`` first means it read
+every message until the simulator's first snapshot came).
 
 CPU time is read from ``/proc/<pid>/stat`` (user + system, every thread) of the viewer, the
 browser and the launch, each with all its descendants (:class:`TreeCpu`), sampled every half second.
@@ -81,11 +86,13 @@ def _stopped_at_exit(proc: subprocess.Popen):
 
 
 def _viewer_and_browser(stack: ExitStack, hub: str, profile: str) -> tuple[subprocess.Popen, subprocess.Popen]:
-    """``cross view`` on ``hub`` and a headless Chromium showing it, both stopped with ``stack``."""
+    """``cross view`` on ``hub`` (its stderr in ``<profile>-view.log``) and a headless Chromium
+    showing it, both stopped with ``stack``."""
     port = free_port()
+    log = stack.enter_context(open(f"{profile}-view.log", "w"))
     view = stack.enter_context(_stopped_at_exit(subprocess.Popen(
         [sys.executable, "-m", "cross.cli", "view", "--listen", f"127.0.0.1:{port}", "--zenoh-connect", hub],
-        stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, start_new_session=True)))
+        stdout=subprocess.PIPE, stderr=log, text=True, start_new_session=True)))
     if not view.stdout.readline().startswith("view: "):
         raise SystemExit(f"error: cross view did not start (exit {view.poll()})")
     chromium = shutil.which("chromium") or shutil.which("chromium-browser")
@@ -96,6 +103,13 @@ def _viewer_and_browser(stack: ExitStack, hub: str, profile: str) -> tuple[subpr
          "--window-size=1320,680", f"http://127.0.0.1:{port}/"],
         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)))
     return view, browser
+
+
+def viewer_sources(profile: str) -> list[str]:
+    """The sources the viewer read, in order (its ``view: source ...`` lines: ``stream`` is the
+    simulator's view stream, ``messages`` every message, docs/view.md)."""
+    lines = Path(f"{profile}-view.log").read_text().splitlines()
+    return [line.split(" ", 2)[2] for line in lines if line.startswith("view: source ")]
 
 
 def realtime(warmup_s: float, window_s: float, folder: str) -> dict:
@@ -111,7 +125,8 @@ def realtime(warmup_s: float, window_s: float, folder: str) -> dict:
         view_s, browser_s, launch_s = (tree.sample() - s for tree, s in zip(trees, at_start))
     return {"window_s": round(wall, 2), "viewer_pct_of_core": round(100 * view_s / wall, 2),
             "browser_pct_of_core": round(100 * browser_s / wall, 2),
-            "launch_pct_of_cores": round(100 * launch_s / wall, 2), "target_viewer_pct": 5.0}
+            "launch_pct_of_cores": round(100 * launch_s / wall, 2), "target_viewer_pct": 5.0,
+            "viewer_sources": viewer_sources(f"{folder}/chromium-rt")}
 
 
 def _lockstep_run(trials: int, folder: str, with_view: bool) -> dict:
@@ -126,8 +141,10 @@ def _lockstep_run(trials: int, folder: str, with_view: bool) -> dict:
         finished = match.finish(timeout_s=3600)
         launch_s, view_s, browser_s = ([sum(t.seen.values()) for t in trees] + [0.0, 0.0])[:3]
     sim_s = sum(float(r.get("t_outcome_s", 0.0)) for r in finished.results)
+    sources = {"viewer_sources": viewer_sources(f"{folder}/chromium-ls")} if with_view else {}
     return {"trials": len(finished.results), "sim_s": round(sim_s, 2), "wall_s": round(finished.wall_s, 2),
-            "launch_cpu_s": round(launch_s, 2), "viewer_cpu_s": round(view_s, 2), "browser_cpu_s": round(browser_s, 2)}
+            "launch_cpu_s": round(launch_s, 2), "viewer_cpu_s": round(view_s, 2), "browser_cpu_s": round(browser_s, 2),
+            **sources}
 
 
 def lockstep(trials: int, folder: str) -> dict:

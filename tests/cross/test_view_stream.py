@@ -107,6 +107,32 @@ def test_the_stream_is_kept_encoded_and_sent_only_while_another_session_subscrib
         assert (stream.published, len(heard), bus.tap) == (published, count, None)
 
 
+def test_roles_of_other_processes_reach_the_stream_and_put_to_it_only_while_it_is_watched(hub):
+    # a multi-process launch: the simulator's bus (here: a truth and the stream) and a robot's
+    # pose publisher in another session, which puts on zenoh only while someone there listens
+    endpoint, session = hub
+    bus = Bus(session, "lockstep")
+    stream = ViewStream(bus)
+    client = SessionConfig(mode="client", listen=[], connect=[endpoint])
+    heard: list[bytes] = []
+    with _Beat(bus, stream), open_session(client) as robot, open_session(client) as watcher:
+        pose = Bus(robot, "lockstep").publisher(keys.data_key("blue", 2, "localization", "pose"), Pose)
+        time.sleep(1.0)
+        assert not pose.remote, "nobody watches: the robot's pose stays in its process"
+        subscriber = watcher.declare_subscriber(VIEW_KEY, lambda s: heard.append(s.payload.to_bytes()))
+        assert wait_until(lambda: pose.remote, 10), "positive control: a watched stream listens to the roles"
+        pose.put(Pose(tick=7, stamp_ns=time.time_ns(), x_m=1.5, y_m=-0.5, theta_rad=3.0, spread_m=0.1))
+
+        def robot_shown():
+            view = heard and Decoder().decode(VIEW_KEY, heard[-1], ViewState)
+            return view and [r for r in view.robots if (r.team, r.robot) == ("blue", 2) and r.pose is not None]
+
+        shown = wait_until(robot_shown, 10)
+        assert shown and shown[0].pose.x_m == 1.5 and shown[0].pose.tick == 7, shown
+        subscriber.undeclare()
+        assert wait_until(lambda: not pose.remote, 10), "unwatched again: the roles stop putting"
+
+
 def _match_messages(ticks: int) -> list[tuple[str, object]]:
     """Every (key, message) a seeded midfield trial's bridge and roles publish, in order, over
     ``ticks`` ticks: the real roles on the in-process bus (tests/processes/role_chain.py)."""

@@ -110,6 +110,7 @@ class Bridge:
     def publish_referee(self, referee: Referee) -> None:
         referee.stamp_ns = time.time_ns()
         self._referee.put(referee)
+        self._view.offer()
 
     def receive_until(self, wake_at: float) -> None:
         """Take in what arrives until the monotonic time ``wake_at`` (at most ``_WAKE_S`` from

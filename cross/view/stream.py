@@ -29,7 +29,7 @@ import time
 import zenoh
 
 from cross.bus import Bus
-from cross.view.live import MatchState, Slots, robot_subscriptions
+from cross.view.live import SIM_TOPICS, MatchState, Slots, robot_subscriptions
 from cross.view.snapshot import VIEW_KEY, ViewState
 
 MAX_HZ = 20.0
@@ -78,7 +78,7 @@ class ViewStream:
 
     def offer(self, now: float | None = None) -> None:
         """Start or stop as the stream's subscribers come and go, and publish a snapshot if one
-        is due: something new arrived and the rate cap lets it pass, or a keepalive is due."""
+        is due: a new truth or referee came and the rate cap lets it pass, or a keepalive is due."""
         matched = self._publisher.remote
         if matched != self.active:
             self._start() if matched else self._stop()
@@ -95,7 +95,7 @@ class ViewStream:
 
     def _start(self) -> None:
         state = self._state = MatchState()
-        self._slots = Slots(self._mark_fresh)
+        self._slots = Slots(lambda: None)
         session = self.bus.session
         self._subscribers = [session.declare_subscriber(key, hand_off, allowed_origin=zenoh.Locality.REMOTE)
                              for key, hand_off in robot_subscriptions(self._slots)]
@@ -103,12 +103,11 @@ class ViewStream:
         def tap(key: str, message) -> None:
             if state.hear(key, message, time.monotonic()):
                 self.tapped += 1
-                self._fresh = True
+                # a snapshot follows a new truth (or referee) at once: its latency is the page's;
+                # the roles' messages of a tick, which come after its truth, ride on the next
+                self._fresh = self._fresh or key in SIM_TOPICS
 
         self.bus.tap = tap
-
-    def _mark_fresh(self) -> None:
-        self._fresh = True  # zenoh's thread: a flag, nothing more
 
     def _stop(self) -> None:
         """Forget everything: a viewer that comes later starts from what is new."""

@@ -262,9 +262,10 @@ def test_without_a_stream_the_viewer_reads_every_message_and_adds_the_robots_to_
             snapshots.set()
             frame = _state_frames(url, lambda f: f["source"] != "messages", 20)
             assert frame and frame["source"] == "stream" and frame["truth"], frame
-            frame = _state_frames(url, lambda f: f["source"] == "stream+messages" and f["robots"], 2 * BELIEFS_WAIT_S + 10)
-            assert frame and frame["robots"][0]["pose"]["x_m"] == -1.0 and frame["truth"], frame
-            assert frame["robots"][0]["age_s"]["pose"] < 0.5, "the robot's own messages, fresh"
+            frame = _state_frames(url, lambda f: f["robots"][0]["age_s"]["pose"] > 1.0, BELIEFS_WAIT_S)
+            assert frame and frame["source"] == "stream", "positive control: on the stream alone, the robot is not read"
+            frame = _state_frames(url, lambda f: f["robots"][0]["age_s"]["pose"] < 0.5, BELIEFS_WAIT_S + 10)
+            assert frame and frame["source"] == "stream+messages" and frame["truth"], "the robot's own messages, fresh"
             snapshots.clear()
             frame = _state_frames(url, lambda f: f["source"] == "messages", 20)
             assert frame and frame["truth"] and frame["robots"], "a stream that stops: every message again"

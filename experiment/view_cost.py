@@ -11,9 +11,10 @@ Two figures (docs/view.md), each with one headless Chromium showing the page:
   view stream, at most 20 snapshots a second), and the percentage added (target <= 5), with and
   without the browser.
 
-Each figure with a viewer also lists ``viewer_sources``: what the viewer read, in order
-(``["stream"]``: the simulator's view stream throughout; a ``"messages"`` first means it read
-every message until the simulator's first snapshot came).
+Each figure with a viewer also lists ``viewer_sources``: what the viewer read, in order; it
+should end in ``"stream"`` (the simulator's view stream). Before it, ``"messages"`` means the
+viewer read every message until the simulator's first snapshot came, and ``"none"`` that it
+rested until the browser's page connected (docs/view.md, "Which the viewer reads").
 
 CPU time is read from ``/proc/<pid>/stat`` (user + system, every thread) of the viewer, the
 browser and the launch, each with all its descendants (:class:`TreeCpu`), sampled every half second.

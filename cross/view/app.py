@@ -114,7 +114,7 @@ async def _serve(server: WebServer, session, state: MatchState | None, args: arg
             sources = Sources(session, slots, state)
             tasks = [asyncio.create_task(_push(server, slots, state, wake, 1.0 / args.max_hz)),
                      asyncio.create_task(_poll_status(session, state, wake, args.manager)),
-                     asyncio.create_task(_choose(sources))]
+                     asyncio.create_task(_choose(sources, server))]
         await stop.wait()
     finally:
         for task in tasks:
@@ -153,9 +153,9 @@ async def _push(server: WebServer, slots: Slots, state: MatchState, wake: asynci
         server.broadcast(state.frame().decode())
 
 
-async def _choose(sources: Sources) -> None:
+async def _choose(sources: Sources, server: WebServer) -> None:
     while True:
-        sources.choose()
+        sources.choose(watched=bool(server.clients))
         await asyncio.sleep(CHOOSE_PERIOD_S)
 
 

@@ -24,7 +24,7 @@ from cross.session import open_session
 from cross.view.live import MatchState, Slots, robot_subscriptions, sim_subscriptions
 from cross.view.snapshot import VIEW_KEY, ViewState
 from cross.view.stream import RateCap, ViewStream
-from cross.view.sources import BELIEFS_WAIT_S
+from cross.view.sources import BELIEFS_WAIT_S, UNWATCHED_S
 from experiment.launch import launch
 from view_harness import ROOT, viewer, wait_until, ws_for
 
@@ -277,3 +277,23 @@ def test_without_a_stream_the_viewer_reads_every_message_and_adds_the_robots_to_
         err = proc.stderr.read()
     assert [line for line in err.splitlines() if line.startswith("view: source")] == [
         "view: source messages", "view: source stream", "view: source stream+messages", "view: source messages"], err
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(120)
+def test_a_viewer_without_a_page_subscribes_to_nothing_and_a_page_brings_the_stream_back(hub):
+    endpoint, session = hub
+    bus = Bus(session, "lockstep")
+    stream = ViewStream(bus)
+    with _Beat(bus, stream), viewer("--listen", "127.0.0.1:0", "--zenoh-connect", endpoint) as (proc, url):
+        assert wait_until(lambda: stream.active, 10), "positive control: a new viewer subscribes to the stream"
+        began = time.monotonic()
+        assert wait_until(lambda: not stream.active, UNWATCHED_S + 10), "no page: the viewer stops subscribing"
+        assert time.monotonic() - began >= UNWATCHED_S - 2.0, "the stream was dropped before the grace ran out"
+        frame = _state_frames(url, lambda f: f["source"] == "stream" and f["truth"], 20)
+        assert frame and stream.active and frame["truth"]["tick"] > 0, frame
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(10)
+        err = proc.stderr.read()
+    sources = [line for line in err.splitlines() if line.startswith("view: source")]
+    assert sources == ["view: source stream", "view: source none", "view: source stream"], err

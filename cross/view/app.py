@@ -24,6 +24,7 @@ from cross.view.live import STATUS_PERIOD_S, MatchState, Slots
 from cross.view.replay import read_replay
 from cross.view.server import WebServer, bind
 from cross.view.sources import CHOOSE_PERIOD_S, Sources
+from cross.view.stream import RateCap
 
 DEFAULT_LISTEN = "127.0.0.1:8765"
 MAX_HZ = 20.0
@@ -136,16 +137,18 @@ def _wake_from_zenoh(loop: asyncio.AbstractEventLoop, wake: asyncio.Event) -> No
 
 
 async def _push(server: WebServer, slots: Slots, state: MatchState, wake: asyncio.Event, period_s: float) -> None:
-    """A frame whenever something new arrived, at most one per ``period_s``; nothing is decoded
-    while no page is connected (the slots keep the newest of everything meanwhile)."""
+    """A frame whenever something new arrived, at most one per ``period_s`` in the long run
+    (:class:`~cross.view.stream.RateCap`: snapshots that come at that rate with a little jitter
+    are each pushed at once, not held back to a strict period); nothing is decoded while no page
+    is connected (the slots keep the newest of everything meanwhile)."""
     loop = asyncio.get_running_loop()
-    last = -math.inf
+    cap = RateCap(period_s)
     while True:
         await wake.wait()
         wake.clear()
-        if (wait := last + period_s - loop.time()) > 0:
+        if (wait := cap.due - loop.time()) > 0:
             await asyncio.sleep(wait)
-        last = loop.time()
+        cap.ready(loop.time())
         if not server.clients:
             slots.rearm()
             continue

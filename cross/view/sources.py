@@ -11,7 +11,6 @@
 - **stream+messages**: snapshots that carry no robot for :data:`BELIEFS_WAIT_S` while pages
   watch (a simulator that cannot hear the roles: in a secure launch ``sim`` receives only
   commands and heads): the robots' keys besides; dropped once a snapshot carries robots.
-
 - **none**: no page connected for :data:`UNWATCHED_S` (from the start, or since the last one
   left): nothing is subscribed, so the match sends the viewer nothing; the next page starts again
   from the stream's first chance.

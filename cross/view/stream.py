@@ -40,7 +40,7 @@ can tell a silent stream from a missing one."""
 
 class RateCap:
     """At most one event per ``period_s`` in the long run: over any stretch of ``w`` seconds at
-    most ``w / period_s + 2`` pass. A late event moves the schedule (``due``) by at most half a
+    most ``w / period_s + 1.5`` pass. A late event moves the schedule (``due``) by at most half a
     period, so events that come every period with a little jitter (a realtime match's ticks)
     all pass instead of every other one."""
 

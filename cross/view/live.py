@@ -26,7 +26,7 @@ import zenoh
 from cross import keys
 from cross.codec import Decoder
 from cross.messages import Intent, Message, Percepts, Pose, Referee, Status, Truth
-from cross.view.snapshot import MAX_ROBOTS, VIEW_KEY, ViewRobot, ViewState
+from cross.view.snapshot import MAX_ROBOT_NUMBER, MAX_ROBOTS, MAX_TEAM_LENGTH, VIEW_KEY, ViewRobot, ViewState
 
 ROBOT_TOPICS: dict[tuple[str, str], tuple[str, type[Message]]] = {
     ("localization", "pose"): ("pose", Pose),
@@ -108,7 +108,13 @@ def place_of(key: str) -> Place | None:
     parts = key.split("/")
     if len(parts) != 5 or not parts[2].isdigit() or (parts[3], parts[4]) not in ROBOT_TOPICS:
         return None
-    return ((parts[1], int(parts[2])), *ROBOT_TOPICS[(parts[3], parts[4])])
+    try:  # a team the contract cannot name, or an absurd robot number, would spoil a whole snapshot
+        team = keys.team_chunk(parts[1])
+    except keys.KeyChunkError:
+        return None
+    if int(parts[2]) > MAX_ROBOT_NUMBER or len(team) > MAX_TEAM_LENGTH:
+        return None
+    return ((team, int(parts[2])), *ROBOT_TOPICS[(parts[3], parts[4])])
 
 
 class MatchState:

@@ -27,8 +27,10 @@ from cross.numbers import LIMIT
 
 VIEW_KEY = "cross/sim/view"
 MAX_ROBOTS = 64  # far more than a match has; a bound on what a viewer decodes
+MAX_ROBOT_NUMBER = 10_000
+MAX_TEAM_LENGTH = 64
 Age = Annotated[float, msgspec.Meta(ge=0.0, le=LIMIT)]
-Team = Annotated[str, msgspec.Meta(pattern="^[a-z0-9_-]+$", max_length=64)]
+Team = Annotated[str, msgspec.Meta(pattern="^[a-z0-9_-]+$", max_length=MAX_TEAM_LENGTH)]
 Field = Literal["pose", "percepts", "intent", "retrieved"]
 
 
@@ -37,7 +39,7 @@ class ViewRobot(msgspec.Struct, kw_only=True):
     and how old each was (seconds of wall time) when the snapshot was taken."""
 
     team: Team
-    robot: Annotated[int, msgspec.Meta(ge=0, le=10_000)]
+    robot: Annotated[int, msgspec.Meta(ge=0, le=MAX_ROBOT_NUMBER)]
     pose: Pose | None = None
     percepts: Percepts | None = None
     intent: Intent | None = None

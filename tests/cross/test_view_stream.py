@@ -12,7 +12,7 @@ import time
 
 import pytest
 import zenoh
-from hypothesis import given
+from hypothesis import example, given
 from hypothesis import strategies as st
 
 from cross import keys
@@ -53,6 +53,32 @@ def test_the_rate_cap_lets_a_fast_lockstep_match_through_at_the_rate():
     cap = RateCap(PERIOD_S)
     passed = sum(cap.ready(k * 0.001) for k in range(2000))  # a tick every millisecond for 2 s
     assert 2.0 / PERIOD_S - 1 <= passed <= 2.0 / PERIOD_S + 1.5
+
+
+_CHUNKS = st.one_of(st.sampled_from(["blue", "red", "sim", "manager", "Blue", "b.l", "", "1", "x" * 65]),
+                    st.text(min_size=0, max_size=70))
+
+
+def _nameable(team: str, robot: str) -> bool:
+    try:
+        team_ok = keys.team_chunk(team) == team and len(team) <= 64
+    except keys.KeyChunkError:
+        team_ok = False
+    return team_ok and robot.isdigit() and int(robot) <= 10_000
+
+
+@given(team=_CHUNKS, robot=st.one_of(st.integers(0, 20_000).map(str), _CHUNKS),
+       topic=st.sampled_from(["localization/pose", "vision/head"]))
+@example(team="blue", robot="1", topic="localization/pose")  # positive control: a robot's pose is kept
+@example(team="sim", robot="1", topic="localization/pose")
+def test_a_key_the_snapshot_could_not_carry_is_not_kept(team, robot, topic):
+    # a stray publisher's key must not spoil the whole snapshot a viewer decodes
+    key = f"cross/{team}/{robot}/{topic}"
+    state = MatchState()
+    kept = state.hear(key, Pose(tick=1, x_m=0.0, y_m=0.0, theta_rad=0.0), 0.0)
+    view = Decoder().decode(VIEW_KEY, encode(state.view(0.0)), ViewState)
+    assert view is not None, key
+    assert kept == (topic == "localization/pose" and _nameable(team, robot)) and len(view.robots) == int(kept), key
 
 
 def _truth(tick: int) -> Truth:

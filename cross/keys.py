@@ -23,6 +23,7 @@ _RESERVED_TEAMS = frozenset({"sim", "manager"})
 SIM_CLOCK = "cross/sim/clock"
 SIM_REFEREE = "cross/sim/referee"
 SIM_TRUTH = "cross/sim/truth"
+SIM_VIEW = "cross/sim/view"  # the view stream: a rate-limited snapshot for cross view (cross/view/stream.py)
 SIM_LIVELINESS = "@cross/lv/sim/bridge"
 SIM_HEARTBEAT = "cross/sim/bridge/heartbeat"
 """The simulator bridge's heartbeat (it owns :data:`SIM_LIVELINESS`)."""

@@ -15,8 +15,9 @@ from cross.config import SessionConfig
 from cross.messages import ALL, Message, Status, schema_of
 from cross.session import open_session
 from cross.shutdown import Shutdown
+from cross.view.snapshot import ViewState
 
-_BY_SCHEMA: dict[str, type[Message]] = {schema_of(cls): cls for cls in ALL}
+_BY_SCHEMA: dict[str, type[Message]] = {schema_of(cls): cls for cls in (*ALL, ViewState)}
 _COLUMNS = {
     "name": "name", "pid": "pid", "state": "state", "uptime_s": "uptime s", "restarts": "restarts",
     "last_exit": "last exit", "heartbeat_age_s": "heartbeat age s",

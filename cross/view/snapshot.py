@@ -22,10 +22,11 @@ from typing import Annotated, Literal
 
 import msgspec
 
+from cross import keys
 from cross.messages import Intent, Message, Percepts, Pose, Referee, Truth
 from cross.numbers import LIMIT
 
-VIEW_KEY = "cross/sim/view"
+VIEW_KEY = keys.SIM_VIEW
 MAX_ROBOTS = 64  # far more than a match has; a bound on what a viewer decodes
 MAX_ROBOT_NUMBER = 10_000
 MAX_TEAM_LENGTH = 64

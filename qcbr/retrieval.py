@@ -20,8 +20,10 @@ first, and reports it first; without one (the default) retrieval is Algorithm 1 
 A problem is a handful of labels out of 49 each, and a robot meets the same ones again and again
 while a scene changes slowly: a retriever made with ``memo=N`` keeps the retrievals of the last N
 distinct problems and answers a repeated problem from them (the same Retrieval object: it is
-immutable). Only Q-CBR can do this; a metric scene never repeats exactly. :mod:`qcbr.retrieval_reference` is the same algorithm as a plain loop; the two agree
-on every input (tested).
+immutable). Only Q-CBR can do this; a metric scene never repeats exactly.
+
+:mod:`qcbr.retrieval_reference` is the same algorithm as a plain loop; the two agree on every
+input (tested).
 
 How it is fast (see :mod:`qcbr.packing`): for a query, the teammate groups of the block get their
 CostQ in one vectorised step; groups are then visited in increasing CostQ, and only their rows are

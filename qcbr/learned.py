@@ -51,7 +51,9 @@ class LearningPolicy(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
       ``worth = "mean"`` a case is worth the posterior mean success rate, ``prior`` counted as
       ``prior_weight`` plays, so an untried case goes before one that has failed (exploring);
       with ``"lower"`` its utility (the Wilson lower bound), so an untried case is worth 0 and
-      only a case that has scored goes before the ranking's first (exploiting).
+      only a case that has scored goes before the ranking's first (exploiting). ``rank_margin``:
+      the qualitative retriever weighs only cases within this many CND steps (DistQ) of the
+      least distance among those weighed, besides its ranking's first (-1: no margin).
     """
 
     min_uses: Annotated[int, msgspec.Meta(ge=1, le=1_000_000)] = 3
@@ -65,12 +67,13 @@ class LearningPolicy(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     prior: Fraction = 0.25
     prior_weight: Annotated[float, msgspec.Meta(gt=0.0, le=1000.0)] = 2.0
     worth: Literal["mean", "lower"] = "mean"
+    rank_margin: Annotated[int, msgspec.Meta(ge=-1, le=1000)] = -1
 
     def __post_init__(self) -> None:
         # Meta bounds hold for decoded policies; this holds them for constructed ones too.
         for name, low, high in (("min_uses", 1, 1_000_000), ("forget_below", 0.0, 1.0),
                                 ("max_cases", 1, 10_000_000), ("merge_sim", 0.0, 1.0),
-                                ("rank_depth", 1, 1000), ("prior", 0.0, 1.0),
+                                ("rank_depth", 1, 1000), ("rank_margin", -1, 1000), ("prior", 0.0, 1.0),
                                 ("prior_weight", 1e-9, 1000.0)):
             value = getattr(self, name)
             if not low <= value <= high:
@@ -212,12 +215,13 @@ def preference(base: LearnedCaseBase, policy: LearningPolicy) -> Optional[Prefer
     credited case's worth (``policy.worth``), and that of a case never played for the others."""
     if not policy.rank_by_worth:
         return None
+    margin = None if policy.rank_margin < 0 else policy.rank_margin
     if policy.worth == "lower":
         worth = {case_id: utility(r.credit) for case_id, r in base.records.items() if r.credit.uses}
-        return Preference(worth=worth, default=0.0, depth=policy.rank_depth)
+        return Preference(worth=worth, default=0.0, depth=policy.rank_depth, margin=margin)
     worth = {case_id: posterior_worth(r.credit.successes, r.credit.uses, policy.prior, policy.prior_weight)
              for case_id, r in base.records.items() if r.credit.uses}
-    return Preference(worth=worth, default=policy.prior, depth=policy.rank_depth)
+    return Preference(worth=worth, default=policy.prior, depth=policy.rank_depth, margin=margin)
 
 
 def _worth(c, optimistic: bool) -> tuple[float, float]:

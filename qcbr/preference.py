@@ -9,7 +9,10 @@ posterior mean of their success rate under a prior of ``prior`` success weighted
 
     worth = (successes + prior_weight * prior) / (uses + prior_weight)
 
-and the retriever plays the worthiest, ties in the ranking's own order. A case never played is
+and the retriever plays the worthiest, ties in the ranking's own order. Under a ``margin`` (the
+qualitative retriever's), only the ranking's first and the cases within ``margin`` of the least
+DistQ among those weighed compete: a case that earned its worth in one scene is not played in
+another that it matches only loosely. A case never played is
 worth ``prior`` (``default``): a case that keeps failing falls below the untried ones, and a case
 that scores rises above them, so the team stops replaying an exact match that loses and keeps
 playing a near match that wins. With no preference the retrievers are exactly Algorithm 1 and
@@ -20,6 +23,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Optional
 
 from qcbr.errors import QcbrError
 
@@ -27,22 +31,32 @@ from qcbr.errors import QcbrError
 @dataclass(frozen=True)
 class Preference:
     """``worth`` of the cases that have a record, by case id; ``default`` for the others;
-    ``depth`` how many of the ranking's first cases are weighed (at least 1)."""
+    ``depth`` how many of the ranking's first cases are weighed (at least 1); ``margin``, when
+    given, how much more than the least distance a weighed case may have (see the module
+    docstring)."""
 
     worth: Mapping[str, float]
     default: float
     depth: int
+    margin: Optional[int] = None
 
     def __post_init__(self) -> None:
         if not (isinstance(self.depth, int) and self.depth >= 1):
             raise QcbrError(f"preference depth must be an integer >= 1, got {self.depth!r}")
+        if self.margin is not None and not (isinstance(self.margin, int) and self.margin >= 0):
+            raise QcbrError(f"preference margin must be an integer >= 0 or None, got {self.margin!r}")
 
-    def pick(self, ids: Sequence[str]) -> int:
+    def pick(self, ids: Sequence[str], dists: Optional[Sequence[int]] = None) -> int:
         """The position, among the first :attr:`depth` of ``ids`` (a ranking, best first), of
-        the worthiest case; the first of equals. ``ids`` must not be empty."""
+        the worthiest case; the first of equals. ``dists`` are the cases' distances (DistQ), read
+        under a :attr:`margin`. ``ids`` must not be empty."""
         worth, default = self.worth, self.default
+        n = min(self.depth, len(ids))
+        near = None if self.margin is None or dists is None else min(dists[:n]) + self.margin
         best, best_worth = 0, worth.get(ids[0], default)
-        for i in range(1, min(self.depth, len(ids))):
+        for i in range(1, n):
+            if near is not None and dists[i] > near:
+                continue
             w = worth.get(ids[i], default)
             if w > best_worth:
                 best, best_worth = i, w

@@ -235,7 +235,7 @@ class Retriever:
             return fallback(problem)
         cases = self.casebase.cases
         if prefer is not None:
-            k = prefer.pick([cases[i].id for _, i, _ in ranked])
+            k = prefer.pick([cases[i].id for _, i, _ in ranked], [d for d, _, _ in ranked])
             ranked = [ranked[k], *ranked[:k], *ranked[k + 1:]]
         chosen = cases[ranked[0][1]]
         s = score(problem, chosen.problem, self.matching)

@@ -129,3 +129,26 @@ def test_lower_worth_keeps_the_ranking_s_first_until_a_case_has_scored():
     r.prefer = preference(credit(credit(learned(cb), "exact", "lost"), "near", "goal"), policy)
     assert r.retrieve(PROBLEM).case_id == "near"
     assert r.prefer.default == 0.0 and r.prefer.worth["near"] > 0.0
+
+
+def test_a_margin_keeps_a_case_worth_much_elsewhere_out_of_a_scene_it_matches_loosely():
+    far = Case(id="far", problem=Problem(teammates=("l,f",), ball="rf,c", opponents=("r,f",)), solution=KICK)
+    cb = CaseBase(cases=(qcase("exact", "l,f"), far))
+    lb = credit(credit(learned(cb), "far", "goal"), "far", "goal")
+    r = Retriever(cb, threshold=0.5)
+    assert [x.id for x in r.retrieve(PROBLEM).ranking] == ["exact", "far"]
+    r.prefer = preference(lb, LearningPolicy(rank_by_worth=True, worth="lower"))
+    assert r.retrieve(PROBLEM).case_id == "far"
+    r.prefer = preference(lb, LearningPolicy(rank_by_worth=True, worth="lower", rank_margin=1))
+    assert r.retrieve(PROBLEM).case_id == "exact" and r.prefer.margin == 1
+
+
+@given(worths, st.lists(st.integers(0, 6), min_size=12, max_size=12), st.integers(0, 3))
+def test_a_margin_picks_the_worthiest_within_it_or_the_first(ws, dists, margin):
+    ids = [f"c{i}" for i in range(len(ws))]
+    p = Preference(worth=dict(zip(ids, ws)), default=0.0, depth=8, margin=margin)
+    k = p.pick(ids, dists[:len(ids)])
+    n = min(8, len(ids))
+    near = min(dists[:n]) + margin
+    allowed = [0] + [i for i in range(1, n) if dists[i] <= near]
+    assert k in allowed and ws[k] == max(ws[i] for i in allowed)

@@ -27,7 +27,7 @@ from typing import Annotated, Any, Literal
 
 import msgspec
 
-from cross import keys, security, tls
+from cross import keys, links, security, tls
 from cross.config import COMPACT_RUNTIME, HUB, LOOPBACK_ANY_PORT, SessionConfig
 # ComposeError, apply_set and toml_value are this module's interface too (re-exported).
 from cross.compose_check import check, heartbeat_of, manager_user, tokens_of
@@ -56,6 +56,7 @@ class Zenoh(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     credentials: str = ""  # a credentials folder (cross security init): a secure launch
     tls: bool = False  # a secure launch's links over tls/ with mutual authentication (cross.tls)
     user: str = ""  # whom the manager authenticates as to another hub (default: its only team)
+    best_effort_udp: bool = False  # a UDP link beside each TCP one for best-effort traffic (cross.links)
 
 
 class Restart(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
@@ -205,14 +206,16 @@ def hub_session(compose: Compose) -> SessionConfig:
         if z.connect or z.mode == "client":
             secure["credentials"] = str(security.credential_path(z.credentials, manager_user(compose)))
     return SessionConfig(
-        mode=z.mode, listen=[] if z.mode == "client" else _links(compose, z.listen), connect=_links(compose, z.connect),
-        multicast_scouting=z.multicast_scouting, lease_s=z.lease_s,
+        mode=z.mode, listen=[] if z.mode == "client" else _links(compose, z.listen, False),
+        connect=_links(compose, z.connect, True), multicast_scouting=z.multicast_scouting, lease_s=z.lease_s,
         metadata={"role": "manager", "manager": compose.run.name}, **secure,
     )
 
 
-def _links(compose: Compose, endpoints: list[str]) -> list[str]:
-    """``endpoints`` as the launch's sessions use them: over TLS with ``zenoh.tls``."""
+def _links(compose: Compose, endpoints: list[str], connecting: bool | None = None) -> list[str]:
+    """``endpoints`` as sessions use them: TLS (``zenoh.tls``), a hub's with UDP beside TCP (``best_effort_udp``)."""
+    if compose.zenoh.best_effort_udp and connecting is not None:
+        return links.paired(endpoints, connecting)
     return tls.as_tls(endpoints) if compose.zenoh.tls else list(endpoints)
 
 
@@ -230,12 +233,12 @@ def node_session(compose: Compose) -> SessionConfig:
     other host of loopback endpoints it could not reach."""
     z = compose.zenoh
     hub = _links(compose, z.connect if z.mode == "client" else [_reachable(e) for e in z.listen])
+    best_effort = list(links.BEST_EFFORT_KEYS) if z.best_effort_udp else []
     if z.credentials or z.node_mode == "client":
-        return SessionConfig(mode="client", listen=[], connect=hub, multicast_scouting=False, lease_s=z.lease_s)
-    return SessionConfig(
-        mode="peer", listen=list(z.node_listen), connect=hub, multicast_scouting=z.multicast_scouting,
-        lease_s=z.lease_s,
-    )
+        return SessionConfig(mode="client", listen=[], connect=hub, multicast_scouting=False, lease_s=z.lease_s,
+                             best_effort=best_effort)
+    return SessionConfig(mode="peer", listen=list(z.node_listen), connect=hub, multicast_scouting=z.multicast_scouting,
+                         lease_s=z.lease_s, best_effort=best_effort)
 
 
 def node_runtime_env(compose: Compose) -> dict[str, str]:

@@ -6,7 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from cross import keys, security
+from cross import keys, links, security
 from cross.overrides import ComposeError
 
 if TYPE_CHECKING:
@@ -92,6 +92,7 @@ def _check_session(compose: Compose, path: Path) -> None:
             raise ComposeError(f"{path}: whom this manager connects as: set the user - at `$.zenoh.user`")
     elif compose.zenoh.tls:
         raise ComposeError(f"{path}: tls needs the credentials folder its certificates are in - at `$.zenoh.credentials`")
+    _check_best_effort_udp(compose, path)
     if compose.zenoh.mode == "client" and not compose.zenoh.connect:
         raise ComposeError(f"{path}: a client manager needs the hub to connect to - at `$.zenoh.connect`")
 
@@ -144,3 +145,15 @@ def tokens_of(proc: Process) -> list[str]:
     if proc.liveliness is not None:
         return list(proc.liveliness)
     return [keys.SIM_LIVELINESS] if proc.name == SIM_PROCESS else []
+
+
+def _check_best_effort_udp(compose: Compose, path: Path) -> None:
+    z, where = compose.zenoh, "at `$.zenoh.best_effort_udp`"
+    if not z.best_effort_udp:
+        return
+    if compose.run.mode != "realtime":
+        raise ComposeError(f"{path}: best_effort_udp needs run.mode = \"realtime\": lockstep traffic must lose nothing - {where}")
+    if z.tls:
+        raise ComposeError(f"{path}: best_effort_udp cannot be combined with tls: its udp/ links are not encrypted - {where}")
+    if not links.pairable(z.connect if z.mode == "client" else z.listen + z.connect):
+        raise ComposeError(f"{path}: best_effort_udp needs a plain tcp/ endpoint in zenoh.listen or zenoh.connect to pair a udp/ link with - {where}")

@@ -75,6 +75,8 @@ class SessionConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     credentials: str = ""  # path of this session's credential file; "" = no authentication
     users: str = ""  # a hub's users file: it admits only these users
     access_control: dict[str, Any] = {}  # a hub's zenoh access_control section
+    # key expressions this session publishes best effort (cross.links: zenoh.best_effort_udp)
+    best_effort: list[Annotated[str, msgspec.Meta(pattern=r"^[a-z0-9_*/@-]+$")]] = []
 
 
 def _endpoints(text: str) -> list[str]:
@@ -104,6 +106,8 @@ def from_env(base: SessionConfig, environ: Mapping[str, str] | None = None) -> S
             raise ConfigError(f"CROSS_ZENOH_LEASE_S: {lease!r} is not a number of seconds") from None
     if (credentials := env.get("CROSS_ZENOH_CREDENTIALS")) is not None:
         changes["credentials"] = credentials
+    if (best_effort := env.get("CROSS_ZENOH_BEST_EFFORT")) is not None:
+        changes["best_effort"] = _endpoints(best_effort)
     return validated(msgspec.structs.replace(base, **changes), "environment")
 
 
@@ -117,6 +121,7 @@ def to_env(cfg: SessionConfig) -> dict[str, str]:
         "CROSS_ZENOH_MULTICAST": "1" if cfg.multicast_scouting else "0",
         "CROSS_ZENOH_LEASE_S": repr(cfg.lease_s),
         "CROSS_ZENOH_CREDENTIALS": cfg.credentials,
+        "CROSS_ZENOH_BEST_EFFORT": ",".join(cfg.best_effort),
     }
 
 

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import zenoh
 
-from cross import security, tls
+from cross import links, security, tls
 from cross.config import ConfigError, SessionConfig
 
 _KEEP_ALIVES_PER_LEASE = 4
@@ -52,6 +52,8 @@ def zenoh_config(cfg: SessionConfig) -> zenoh.Config:
         conf.insert_json5("transport/auth/usrpwd", json.dumps(auth))
     if cfg.access_control:
         conf.insert_json5("access_control", json.dumps(cfg.access_control))
+    for path, value in links.zenoh_options(cfg.listen + cfg.connect, cfg.best_effort).items():
+        conf.insert_json5(path, json.dumps(value))
     if tls.uses_tls(cfg.listen + cfg.connect):
         conf.insert_json5("transport/link/tls", json.dumps(_tls_settings(cfg, auth.get("user", ""))))
     return conf

@@ -1,6 +1,7 @@
 """The fault suite: faults injected into real matches (`cross launch`), each with its recovery time.
 
     python tests/faults/faults_suite.py [--short] [--json] [--seed N] [--compose FILE] [--no-netns]
+        [--tcp-links] [--only-deployment]
 
 Each fault kind runs against a match of ``tests/faults/data/match.toml`` (the simulator and two
 blue robots of six role processes each, realtime) on a fresh loopback port, watched through a
@@ -32,8 +33,10 @@ zenoh client session on the match's hub:
 - ``delay-loss``: in the same match, robot 2 reaches the hub only through ``tests/netproxy.py``
   (100 ms delay, 20 % loss); recovered when its team states reach the hub to the end and the
   match completes; the number is how much longer robot 2's longest silence on the team channel
-  is than robot 1's on its clean link (both fall silent between trials), target 3 s.
-  Both skip, saying why, where namespaces cannot be created.
+  is than robot 1's on its clean link (both fall silent between trials), target 1.5 s with
+  ``zenoh.best_effort_udp`` (the default: robot 2's UDP link through a UDP relay beside its TCP
+  one), 3 s over TCP alone (``--tcp-links``, reported as ``delay-loss tcp``).
+  Both skip, saying why, where namespaces cannot be created (``--only-deployment`` runs them alone).
 
 The table: faults injected, recovered, recovery p50/p95/max per kind, trials lost (requested
 trials without a counted result: must be 0), trials aborted and rerun, messages rejected. The
@@ -76,7 +79,7 @@ COMPOSE = HERE / "data" / "match.toml"
 ROLES = ("vision", "localization", "decision", "planning", "control", "communication")
 ROBOTS = (1, 2)
 RECOVERY_TARGET_S = {"sigkill": 3.0, "sigstop": 3.0, "bridge-kill": 10.0, "manager-kill": 30.0,
-                     "link-down takeover": 3.0, "link-down rejoin": 3.0, "delay-loss": 3.0}
+                     "link-down takeover": 3.0, "link-down rejoin": 3.0, "delay-loss": 1.5, "delay-loss tcp": 3.0}
 ROOT = HERE.parents[1]
 SIM_HOST = HERE.parent.parent / "compose" / "sim_host.toml"
 ROBOT_COMPOSE = ROOT / "compose" / "robot.toml"
@@ -86,9 +89,12 @@ RELAY_DELAY_S, RELAY_LOSS = 0.1, 0.2
 # Over TCP a lost segment comes late, by a retransmission timeout backing off to netproxy's cap,
 # and everything behind it waits. Robot 2 ticks on the simulator's clock, which crosses the same
 # link: its longest silence the relay can cause is two crossings at the cap (the clock's way in,
-# its state's way out). The delay-loss target is below that bound until the team channel leaves
-# TCP (issue 17, lossy links), so `make faults` reports it and the test asserts the bound.
+# its state's way out). So the TCP-only deployment (--tcp-links) reports its 3 s target and the
+# test would assert that bound. With zenoh.best_effort_udp (the suite's default) the clock, the
+# sensors, the commands and the team channel cross a UDP link beside the TCP one, where a lost
+# datagram costs one message and stalls nothing: the delay-loss target and bound are 1.5 s.
 TCP_LOSS_STALL_BOUND_S = 2 * (RELAY_DELAY_S + MAX_RTO_S)
+UDP_LOSS_SILENCE_BOUND_S = 1.5
 LINK_DOWN_S = 10.0
 COMMAND_GAP_TARGET_S = 3.0
 MATCH_TIMEOUT_S = 400.0
@@ -423,17 +429,19 @@ class TeamChannel:
         return max(gaps, default=math.inf)
 
 
-def deployment(net, folder: Path, cuts: int) -> tuple[list[FaultRecovery], Ledger]:
+def deployment(net, folder: Path, cuts: int, udp: bool = True) -> tuple[list[FaultRecovery], Ledger]:
     """The secure per-robot deployment on ``net`` (a TeamNetwork of two robot hosts): ``cuts``
-    link cuts of the coordinator, robot 2 behind the lossy relay, the match to completion."""
+    link cuts of the coordinator, robot 2 behind the lossy relay (TCP, and with ``udp`` its
+    best-effort UDP link beside, through a UDP relay on the same port), the match to completion."""
     from cross import security
 
     creds = folder / "credentials"
     security.make_credentials(creds, ["blue"])
-    secure = ["--set", f'zenoh.credentials="{creds}"']
+    secure = ["--set", f'zenoh.credentials="{creds}"', *(["--set", "zenoh.best_effort_udp=true"] if udp else [])]
     hub = f"tcp/{net.address('sim')}:{HUB_PORT}"
     ledger = Ledger(requested=cuts + 1)
-    takeover, rejoin, lossy = FaultRecovery("link-down takeover"), FaultRecovery("link-down rejoin"), FaultRecovery("delay-loss")
+    takeover, rejoin = FaultRecovery("link-down takeover"), FaultRecovery("link-down rejoin")
+    lossy = FaultRecovery("delay-loss" if udp else "delay-loss tcp")
     started: list[subprocess.Popen] = []
 
     def start(host: str, argv: list[str], stdout=subprocess.PIPE) -> subprocess.Popen:
@@ -450,10 +458,11 @@ def deployment(net, folder: Path, cuts: int) -> tuple[list[FaultRecovery], Ledge
         if not _until(lambda: net.can_connect("robot1", net.address("sim"), HUB_PORT), 60):
             takeover.notes.append("the team hub never listened")
             return [takeover, rejoin, lossy], ledger
-        relay = start("robot2", [sys.executable, str(HERE.parent / "netproxy.py"), "--listen", f"127.0.0.1:{RELAY_PORT}",
-                                 "--to", f"{net.address('sim')}:{HUB_PORT}", "--delay-ms", str(round(RELAY_DELAY_S * 1000)), "--loss", str(RELAY_LOSS),
-                                 "--seed", "5"])
-        relay.stdout.readline()
+        for seed, kind in ((5, []), (6, ["--udp"]))[:2 if udp else 1]:
+            relay = start("robot2", [sys.executable, str(HERE.parent / "netproxy.py"), "--listen", f"127.0.0.1:{RELAY_PORT}",
+                                     "--to", f"{net.address('sim')}:{HUB_PORT}", "--delay-ms", str(round(RELAY_DELAY_S * 1000)),
+                                     "--loss", str(RELAY_LOSS), "--seed", str(seed), *kind])
+            relay.stdout.readline()
         for robot, connect in ((1, hub), (2, f"tcp/127.0.0.1:{RELAY_PORT}")):
             start(f"robot{robot}", [
                 sys.executable, "-m", "cross.cli", "launch", str(ROBOT_COMPOSE), *secure,
@@ -525,7 +534,7 @@ def deployment(net, folder: Path, cuts: int) -> tuple[list[FaultRecovery], Ledge
                     proc.wait(10)
 
 
-def run_deployment(short: bool, folder: Path) -> tuple[list[FaultRecovery], Ledger | None, str]:
+def run_deployment(short: bool, folder: Path, udp: bool = True) -> tuple[list[FaultRecovery], Ledger | None, str]:
     """:func:`deployment` on a fresh team network; ``(outcomes, ledger, skip reason)``."""
     sys.path.insert(0, str(HERE.parent / "netns"))
     from netns_harness import NetnsUnavailable, TeamNetwork
@@ -535,11 +544,11 @@ def run_deployment(short: bool, folder: Path) -> tuple[list[FaultRecovery], Ledg
     except NetnsUnavailable as exc:
         return [], None, f"network namespaces cannot be created here: {exc}"
     with net:
-        outcomes, ledger = deployment(net, folder, cuts=1 if short else 3)
+        outcomes, ledger = deployment(net, folder, cuts=1 if short else 3, udp=udp)
     return outcomes, ledger, ""
 
 
-def run_suite(short: bool, seed: int, compose: Path, folder: Path, namespaces: bool = True) -> dict:
+def run_suite(short: bool, seed: int, compose: Path, folder: Path, namespaces: bool = True, udp: bool = True) -> dict:
     rng = np.random.default_rng(seed)
     kills = 8 if short else 50
     trials_per_match = 2 if short else 6  # matches long enough for the kills
@@ -609,7 +618,7 @@ def run_suite(short: bool, seed: int, compose: Path, folder: Path, namespaces: b
         match.close()
     skipped = "not asked for (--no-netns)"
     if namespaces:
-        deployed, deployed_ledger, skipped = run_deployment(short, folder)
+        deployed, deployed_ledger, skipped = run_deployment(short, folder, udp)
         outcomes += deployed
         if deployed_ledger is not None:
             ledgers.append(deployed_ledger)
@@ -624,6 +633,15 @@ def run_suite(short: bool, seed: int, compose: Path, folder: Path, namespaces: b
         "skipped": skipped,
         "ok": all(o.ok for o in outcomes) and lost == 0 and gap <= COMMAND_GAP_TARGET_S,
     }
+
+
+def deployment_report(short: bool, folder: Path, udp: bool) -> dict:
+    """The report of the per-robot deployment faults alone (link-down, delay-loss)."""
+    outcomes, ledger, skipped = run_deployment(short, folder, udp)
+    lost = ledger.lost if ledger is not None else 0
+    return {"faults": [o.row() for o in outcomes], "trials_lost": lost, "trials_aborted_and_rerun": 0,
+            "messages_rejected": 0, "longest_command_gap_s": 0.0, "skipped": skipped,
+            "ok": bool(outcomes) and all(o.ok for o in outcomes) and lost == 0}
 
 
 def print_table(report: dict) -> None:
@@ -649,9 +667,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--compose", type=Path, default=COMPOSE)
     parser.add_argument("--no-netns", action="store_true", help="leave out the per-robot deployment faults")
+    parser.add_argument("--tcp-links", action="store_true",
+                        help="the deployment without zenoh.best_effort_udp: every link TCP (delay-loss target 3 s)")
+    parser.add_argument("--only-deployment", action="store_true", help="only the per-robot deployment faults")
     args = parser.parse_args(argv)
     folder = Path(tempfile.mkdtemp(prefix="qcbr-faults-"))
-    report = run_suite(args.short, args.seed, args.compose, folder, namespaces=not args.no_netns)
+    if args.only_deployment:
+        report = deployment_report(args.short, folder, udp=not args.tcp_links)
+    else:
+        report = run_suite(args.short, args.seed, args.compose, folder, namespaces=not args.no_netns,
+                           udp=not args.tcp_links)
     if args.json:
         print(json.dumps(report))
     else:

@@ -1,0 +1,162 @@
+"""Lossy links (cross.links, compose ``zenoh.best_effort_udp``): a UDP link beside each TCP one,
+which best-effort keys take while reliable traffic keeps TCP; refused where it cannot be safe."""
+
+from __future__ import annotations
+
+import json
+import signal
+import socket
+import statistics
+import subprocess
+import sys
+import time
+from collections import deque
+from pathlib import Path
+
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from cross import compose, links
+from cross.config import SessionConfig, from_env, to_env
+from cross.session import open_session
+from cross_harness import child_env
+
+ROOT = Path(__file__).resolve().parents[2]
+ROBOT = ROOT / "compose" / "robot.toml"
+NETPROXY = str(ROOT / "tests" / "netproxy.py")
+
+_hosts = st.sampled_from(["127.0.0.1", "10.77.0.1", "[::1]", "robot-2.local"])
+_endpoint = st.one_of(
+    st.builds(lambda h, p: f"tcp/{h}:{p}", _hosts, st.integers(0, 65535)),
+    st.builds(lambda h, p: f"tls/{h}:{p}", _hosts, st.integers(0, 65535)),
+    st.builds(lambda h, p: f"tcp/{h}:{p}?rel=1", _hosts, st.integers(0, 65535)),
+    st.builds(lambda h, p: f"udp/{h}:{p}", _hosts, st.integers(0, 65535)),
+)
+
+
+@given(st.lists(_endpoint, max_size=6), st.booleans())
+def test_each_plain_tcp_endpoint_gets_one_udp_endpoint_on_its_address_and_nothing_else_changes(endpoints, connecting):
+    out = links.paired(endpoints, connecting)
+    plain = [e for e in endpoints if e.startswith("tcp/") and "?" not in e]
+    assert len(out) == len(endpoints) + len(plain)
+    others = [e for e in out if not (e.startswith(("udp/", "tcp/")) and e.split("/", 1)[1].split("?")[0]
+                                     in {p.split("/", 1)[1] for p in plain})]
+    assert others == [e for e in endpoints if e not in plain] or set(others) <= set(endpoints)
+    for endpoint in plain:
+        address = endpoint.split("/", 1)[1]
+        if connecting:
+            assert [e for e in out if e.split("/", 1)[1].split("?")[0] == address and e.startswith(("udp/", "tcp/"))
+                    and "?" in e][:2] in ([f"udp/{address}?rel=0", f"tcp/{address}?rel=1"],
+                                         [f"tcp/{address}?rel=1", f"udp/{address}?rel=0"])
+            assert out.index(f"udp/{address}?rel=0") + 1 == out.index(f"tcp/{address}?rel=1"), "UDP first"
+        else:
+            assert out.index(endpoint) + 1 == out.index(f"udp/{address}")
+    assert links.paired(endpoints, connecting) == out
+    assert links.pairable(endpoints) == bool(plain)
+
+
+def test_off_by_default_the_sessions_are_as_before():
+    loaded = compose.load(ROBOT, ["run.name=blue-2", "robots.blue.robots=[2]"])
+    hub, node = compose.hub_session(loaded), compose.node_session(loaded)
+    assert (hub.listen, hub.connect, node.best_effort) == (["tcp/127.0.0.1:7447"], ["tcp/10.77.0.1:7447"], [])
+    assert links.zenoh_options(hub.listen + hub.connect, node.best_effort) == {}
+
+
+def test_on_a_robot_hub_pairs_its_links_and_its_roles_publish_the_realtime_keys_best_effort():
+    loaded = compose.load(ROBOT, ["run.name=blue-2", "robots.blue.robots=[2]", "zenoh.best_effort_udp=true",
+                                  'zenoh.connect=["tcp/127.0.0.1:17447"]'])
+    hub, node = compose.hub_session(loaded), compose.node_session(loaded)
+    assert hub.listen == ["tcp/127.0.0.1:7447", "udp/127.0.0.1:7447"]
+    assert hub.connect == ["udp/127.0.0.1:17447?rel=0", "tcp/127.0.0.1:17447?rel=1"]
+    assert node.connect == ["tcp/127.0.0.1:7447"], "the roles reach their own hub over loopback TCP"
+    assert node.best_effort == list(links.BEST_EFFORT_KEYS)
+    assert from_env(SessionConfig(), to_env(node)) == node, "what the manager hands its children"
+    options = links.zenoh_options(hub.listen + hub.connect, [])
+    assert options["transport/unicast/max_links"] == 2
+
+
+@pytest.mark.parametrize("settings, says", [
+    (['run.mode="lockstep"'], 'needs run.mode = "realtime"'),
+    (['zenoh.connect=["udp/10.77.0.1:7447"]', 'zenoh.listen=["tls/127.0.0.1:7447"]'], "needs a plain tcp/ endpoint"),
+])
+def test_a_launch_refuses_it_where_it_cannot_be_safe_in_one_line_with_exit_2(tmp_path, settings, says):
+    sets = [x for s in ["zenoh.best_effort_udp=true", *settings, f'run.folder="{tmp_path / "runs"}"'] for x in ("--set", s)]
+    done = subprocess.run([sys.executable, "-m", "cross.cli", "launch", str(ROBOT), *sets],
+                          env=child_env(), capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2, done.stderr
+    assert done.stderr.count("\n") == 1 and done.stderr.startswith(f"error: {ROBOT}: "), done.stderr
+    assert says in done.stderr and "at `$.zenoh.best_effort_udp`" in done.stderr, done.stderr
+    assert not (tmp_path / "runs").exists()
+
+
+def test_tls_is_refused_with_it():
+    with pytest.raises(compose.ComposeError, match="not encrypted"):
+        compose.check(compose.Compose(zenoh=compose.Zenoh(best_effort_udp=True, tls=True, credentials="x"),
+                                      run=compose.Run(mode="realtime")), ROBOT)
+
+
+def _port_free_for_both() -> int:
+    while True:
+        with socket.socket() as tcp, socket.socket(type=socket.SOCK_DGRAM) as udp:
+            tcp.bind(("127.0.0.1", 0))
+            try:
+                udp.bind(("127.0.0.1", tcp.getsockname()[1]))
+            except OSError:
+                continue
+            return tcp.getsockname()[1]
+
+
+def _relay(port: int, target: int, *flags: str) -> subprocess.Popen:
+    proc = subprocess.Popen([sys.executable, NETPROXY, "--listen", f"127.0.0.1:{port}", "--to", f"127.0.0.1:{target}",
+                             "--seed", "7", *flags], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert json.loads(proc.stdout.readline()) == {"listening": f"127.0.0.1:{port}"}, proc.stderr.read()
+    return proc
+
+
+def _stopped(proc: subprocess.Popen) -> dict:
+    proc.send_signal(signal.SIGTERM)
+    out, _ = proc.communicate(timeout=20)
+    return json.loads(out.strip().splitlines()[-1])
+
+
+@pytest.mark.slow
+def test_best_effort_keys_take_the_udp_link_and_reliable_ones_keep_tcp_between_two_hubs():
+    """Two hubs joined through two relays: TCP slow (150 ms) and lossless, UDP fast and losing 20 %.
+    What a best-effort key carries comes fast and not all of it; a reliable key all, and slow."""
+    team_port, relay_port, robot_port = _port_free_for_both(), _port_free_for_both(), _port_free_for_both()
+    tcp = _relay(relay_port, team_port, "--delay-ms", "150", "--loss", "0")
+    udp = _relay(relay_port, team_port, "--delay-ms", "0", "--loss", "0.2", "--udp")
+    arrived: dict[str, deque[float]] = {"be": deque(), "rel": deque()}
+    try:
+        team = SessionConfig(mode="router", listen=links.paired([f"tcp/127.0.0.1:{team_port}"], False), connect=[])
+        robot = SessionConfig(mode="router", listen=[f"tcp/127.0.0.1:{robot_port}"],
+                              connect=links.paired([f"tcp/127.0.0.1:{relay_port}"], True))
+        sender = SessionConfig(mode="client", listen=[], connect=[f"tcp/127.0.0.1:{robot_port}"], best_effort=["links/be"])
+        with open_session(team) as hub, open_session(robot) as robot_hub, open_session(sender) as client:
+            # a UDP handshake lost on the way is retried (zenoh does not repeat its datagrams)
+            def to_team() -> list[str]:
+                return sorted(str(link.dst).split("/")[0] for link in robot_hub.info.links()
+                              if f":{relay_port}" in str(link.dst))
+
+            deadline = time.monotonic() + 30
+            while time.monotonic() < deadline and to_team() != ["tcp", "udp"]:
+                time.sleep(0.2)
+            assert to_team() == ["tcp", "udp"], "one transport of two links to the team hub"
+            subs = [hub.declare_subscriber(f"links/{k}", lambda s, k=k: arrived[k].append(
+                time.time() - float(s.payload.to_string()))) for k in arrived]
+            publishers = {k: client.declare_publisher(f"links/{k}") for k in arrived}
+            time.sleep(1.0)  # the subscriptions known on the robot's side
+            for _ in range(100):
+                for publisher in publishers.values():
+                    publisher.put(repr(time.time()))
+                time.sleep(0.02)
+            time.sleep(1.0)
+            for sub in subs:
+                sub.undeclare()
+    finally:
+        udp_stats, tcp_stats = _stopped(udp), _stopped(tcp)
+    assert len(arrived["rel"]) == 100 and min(arrived["rel"]) >= 0.15, "reliable: everything, over the slow TCP"
+    assert udp_stats["dropped"] > 0 and 30 <= len(arrived["be"]) < 100, "best effort: over the lossy UDP, not all"
+    assert statistics.median(arrived["be"]) < 0.1, "best effort does not wait for TCP"
+    assert tcp_stats["passed"] > 0

@@ -168,6 +168,7 @@ class UdpRelay:
         self.up_rng, self.down_rng = rng.spawn(2)
         self.stats = LinkStats()
         self._upstreams: dict[tuple, asyncio.DatagramTransport] = {}
+        self._opening: dict[tuple, list[bytes]] = {}  # clients whose upstream socket is being opened
 
     def _send_later(self, rng: np.random.Generator, send, data: bytes) -> None:
         if rng.random() < self.impairment.loss:
@@ -196,21 +197,30 @@ class UdpRelay:
 
     def _from_client(self, data: bytes, client) -> None:
         upstream = self._upstreams.get(client)
-        if upstream is None:
+        if upstream is not None:
+            self._send_later(self.up_rng, upstream.sendto, data)
+        elif client in self._opening:
+            self._opening[client].append(data)  # sent once its upstream socket is open
+        else:
             self.stats.connections += 1
-            asyncio.ensure_future(self._open_upstream(client, data))
-            return
-        self._send_later(self.up_rng, upstream.sendto, data)
+            self._opening[client] = [data]
+            asyncio.ensure_future(self._open_upstream(client))
 
-    async def _open_upstream(self, client, first: bytes) -> None:
+    async def _open_upstream(self, client) -> None:
         loop = asyncio.get_running_loop()
 
         def back(data: bytes, _addr) -> None:
             self._send_later(self.down_rng, lambda d: self._downstream.sendto(d, client), data)
 
-        upstream, _ = await loop.create_datagram_endpoint(lambda: _UdpSide(back), remote_addr=self.target)
+        try:
+            upstream, _ = await loop.create_datagram_endpoint(lambda: _UdpSide(back), remote_addr=self.target)
+        except OSError:
+            # no route (the link is down): what waited is lost, the client's next datagram retries
+            self.stats.dropped += len(self._opening.pop(client))
+            return
         self._upstreams[client] = upstream
-        self._send_later(self.up_rng, upstream.sendto, first)
+        for data in self._opening.pop(client):
+            self._send_later(self.up_rng, upstream.sendto, data)
 
 
 def parser() -> argparse.ArgumentParser:

@@ -57,6 +57,11 @@ class Doctor:
         return subprocess.run(argv, capture_output=True, text=True, timeout=60, env=self.env, cwd=self.cwd)
 
 
+def _environ(pid: int) -> dict[str, str]:
+    pairs = Path(f"/proc/{pid}/environ").read_bytes().split(b"\0")
+    return dict(pair.decode().split("=", 1) for pair in pairs if b"=" in pair)
+
+
 def live(done: subprocess.CompletedProcess) -> dict[str, set[str]]:
     """The live roles by robot, as doctor lists them."""
     found = {}
@@ -89,8 +94,10 @@ def test_a_wheel_from_a_fresh_clone_runs_robots_that_join_a_match_and_doctor_fol
     env = {k: v for k, v in os.environ.items() if not k.startswith("CROSS_") and k != "PYTHONPATH"}
     env["PYTHONUNBUFFERED"] = "1"
     creds = tmp_path / "credentials"
-    subprocess.run([str(cross), "credentials", "make", "--team", "blue", "--out", str(creds)], check=True,
-                   capture_output=True, timeout=60, env=env, cwd=work)
+    # least privilege: a user per robot and per role of it, which each process presents
+    subprocess.run([str(cross), "security", "init", str(creds), "--team", "blue",
+                    *[x for robot in ROBOTS for x in ("--robot", f"blue/{robot}")], "--host", net.address("sim")],
+                   check=True, capture_output=True, timeout=120, env=env, cwd=work)
     paths = {INSTALLED_CROSS: str(cross), f"{ETC}/robot.toml": str(clone / "compose" / "robot.toml"),
              f"{ETC}/sim_host.toml": str(clone / "compose" / "sim_host.toml"), f"{ETC}/credentials": str(creds)}
     logs = str(tmp_path / "log")
@@ -153,6 +160,8 @@ def test_a_wheel_from_a_fresh_clone_runs_robots_that_join_a_match_and_doctor_fol
             for pid in [answer["pid"], *pids[robot]]:
                 executable = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")[0].decode()
                 assert executable.startswith(str(venv)), executable
+            presented = {Path(_environ(pid)["CROSS_ZENOH_CREDENTIALS"]).name for pid in pids[robot]}
+            assert presented == {f"blue-{robot}-{role}.cred" for role in roles}, "each role its own user"
 
         # robot 2's link down: doctor names it, and robot 1 is still live (in the same report)
         net.link("robot2", up=False)

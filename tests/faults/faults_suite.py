@@ -89,10 +89,11 @@ RELAY_DELAY_S, RELAY_LOSS = 0.1, 0.2
 # Over TCP a lost segment comes late, by a retransmission timeout backing off to netproxy's cap,
 # and everything behind it waits. Robot 2 ticks on the simulator's clock, which crosses the same
 # link: its longest silence the relay can cause is two crossings at the cap (the clock's way in,
-# its state's way out). So the TCP-only deployment (--tcp-links) reports its 3 s target and the
-# test would assert that bound. With zenoh.best_effort_udp (the suite's default) the clock, the
-# sensors, the commands and the team channel cross a UDP link beside the TCP one, where a lost
-# datagram costs one message and stalls nothing: the delay-loss target and bound are 1.5 s.
+# its state's way out). The TCP-only deployment (--tcp-links) reports its 3 s target. With
+# zenoh.best_effort_udp (the suite's default) the clock, the sensors, the commands and the team
+# channel cross a UDP link beside the TCP one, where a lost datagram costs one message and stalls
+# nothing: the issue's target is 1.5 s. It is not met yet (docs/operations.md, "Lossy links"), so
+# the test asserts the TCP bound (plus 1 s) on either path.
 TCP_LOSS_STALL_BOUND_S = 2 * (RELAY_DELAY_S + MAX_RTO_S)
 UDP_LOSS_SILENCE_BOUND_S = 1.5
 LINK_DOWN_S = 10.0
@@ -423,10 +424,15 @@ class TeamChannel:
     def longest_silence_s(self, robot: int, since: float, cut: list[tuple[float, float]]) -> float:
         """The longest time ``robot`` was not heard after ``since``, leaving out the silences that
         overlap one of the ``cut`` windows of its own link (those are the link-down fault's)."""
+        return self.longest_silence(robot, since, cut)[0]
+
+    def longest_silence(self, robot: int, since: float, cut: list[tuple[float, float]]) -> tuple[float, float]:
+        """:meth:`longest_silence_s` and the wall-clock time it began (to find it in the logs)."""
         times = [at for at, r, _, _ in self.seen() if r == robot and at >= since]
-        gaps = [b - a for a, b in zip(times, times[1:])
+        gaps = [(b - a, a) for a, b in zip(times, times[1:])
                 if not any(a <= end and b >= start for start, end in cut)]
-        return max(gaps, default=math.inf)
+        gap, began = max(gaps, default=(math.inf, time.monotonic()))
+        return gap, time.time() - (time.monotonic() - began)
 
 
 def deployment(net, folder: Path, cuts: int, udp: bool = True) -> tuple[list[FaultRecovery], Ledger]:
@@ -468,7 +474,7 @@ def deployment(net, folder: Path, cuts: int, udp: bool = True) -> tuple[list[Fau
                 sys.executable, "-m", "cross.cli", "launch", str(ROBOT_COMPOSE), *secure,
                 "--set", f"run.name=blue-{robot}", "--set", f"robots.blue.robots=[{robot}]",
                 "--set", f'zenoh.connect=["{connect}"]', "--set", f'run.folder="{folder / f"robot{robot}"}"'],
-                stdout=subprocess.DEVNULL)
+                stdout=open(folder / f"robot{robot}.out", "w"))  # zenoh's own log (RUST_LOG) is there
         team = TeamChannel(start("sim", [
             sys.executable, "-m", "cross.cli", "echo", "cross/blue/*/communication/team", "--json",
             "--zenoh-connect", hub, "--zenoh-credentials", str(security.credential_path(creds, "observer"))]))
@@ -515,12 +521,13 @@ def deployment(net, folder: Path, cuts: int, udp: bool = True) -> tuple[list[Fau
         last = team.last_from(2)
         # both robots fall silent between trials: what the lossy link adds is robot 2's longest
         # silence beyond robot 1's (whose link is clean), both without their link-down windows
-        silence = team.longest_silence_s(2, playing_since, lossy_cuts)
+        silence, began = team.longest_silence(2, playing_since, lossy_cuts)
         baseline = team.longest_silence_s(1, playing_since, clean_cuts)
         if code == 0 and last is not None and ledger.lost == 0:
             lossy.recovered = 1
             lossy.recovery_s.append(max(0.0, silence - baseline))
-        lossy.notes.append(f"longest silence {silence:.2f} s behind the relay, {baseline:.2f} s on a clean link; "
+        lossy.notes.append(f"longest silence {silence:.2f} s behind the relay (from "
+                           f"{time.strftime('%H:%M:%S', time.gmtime(began))}.{int(began % 1 * 10)} UTC), {baseline:.2f} s on a clean link; "
                            f"match exit {code}, {len(ledger.counted)} trial(s): {sorted(ledger.counted.values())}")
         return [takeover, rejoin, lossy], ledger
     finally:

@@ -6,8 +6,9 @@ endpoint is paired with a ``udp/`` one on the same address and port, and both jo
 transport (multilink, ``transport/unicast/max_links`` 2): reliable traffic (lockstep, declarations,
 liveliness, status) keeps the TCP link, best-effort traffic takes the UDP link, where a lost
 datagram is a lost message and nothing waits for it. What is best effort is named here, by key:
-the realtime sensors and the simulator's clock, the commands to the simulator and the team
-channel, where the newest value is worth more than an old one repaired.
+the realtime sensors, the simulator's clock and referee (each published every tick), the commands
+to the simulator and the team channel, where the newest value is worth more than an old one
+repaired.
 
 The UDP link comes first in a hub's ``connect`` list and each link's handshake is given one second
 (zenoh waits ten by default): a handshake datagram lost behind a lossy radio is retried soon.
@@ -20,6 +21,7 @@ from cross import keys
 BEST_EFFORT_KEYS = (
     keys.sim_pattern(),  # cross/sim/<team>/<robot>/<sensor>
     keys.SIM_CLOCK,
+    keys.SIM_REFEREE,  # sent every tick: the next one carries the same state
     keys.data_pattern(role="control", topic="command"),
     keys.data_pattern(role="vision", topic="head"),
     keys.data_pattern(role="communication", topic="team"),

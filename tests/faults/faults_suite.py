@@ -96,6 +96,7 @@ RELAY_DELAY_S, RELAY_LOSS = 0.1, 0.2
 # the test asserts the TCP bound (plus 1 s) on either path.
 TCP_LOSS_STALL_BOUND_S = 2 * (RELAY_DELAY_S + MAX_RTO_S)
 UDP_LOSS_SILENCE_BOUND_S = 1.5
+BEST_EFFORT_SYNC_DEADLINE_S = 0.15  # three ticks of 50 ms
 LINK_DOWN_S = 10.0
 COMMAND_GAP_TARGET_S = 3.0
 MATCH_TIMEOUT_S = 400.0
@@ -444,6 +445,9 @@ def deployment(net, folder: Path, cuts: int, udp: bool = True) -> tuple[list[Fau
     creds = folder / "credentials"
     security.make_credentials(creds, ["blue"])
     secure = ["--set", f'zenoh.credentials="{creds}"', *(["--set", "zenoh.best_effort_udp=true"] if udp else [])]
+    # a role waits for a same-tick input a second by default: over a lossy best-effort link a
+    # lost sensor would cost that wait, where a stale value is better (docs/operations.md)
+    short_waits = ["--set", f"sync_deadline_s={BEST_EFFORT_SYNC_DEADLINE_S}"] if udp else []
     hub = f"tcp/{net.address('sim')}:{HUB_PORT}"
     ledger = Ledger(requested=cuts + 1)
     takeover, rejoin = FaultRecovery("link-down takeover"), FaultRecovery("link-down rejoin")
@@ -471,7 +475,7 @@ def deployment(net, folder: Path, cuts: int, udp: bool = True) -> tuple[list[Fau
             relay.stdout.readline()
         for robot, connect in ((1, hub), (2, f"tcp/127.0.0.1:{RELAY_PORT}")):
             start(f"robot{robot}", [
-                sys.executable, "-m", "cross.cli", "launch", str(ROBOT_COMPOSE), *secure,
+                sys.executable, "-m", "cross.cli", "launch", str(ROBOT_COMPOSE), *secure, *short_waits,
                 "--set", f"run.name=blue-{robot}", "--set", f"robots.blue.robots=[{robot}]",
                 "--set", f'zenoh.connect=["{connect}"]', "--set", f'run.folder="{folder / f"robot{robot}"}"'],
                 stdout=open(folder / f"robot{robot}.out", "w"))  # zenoh's own log (RUST_LOG) is there

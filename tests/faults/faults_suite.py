@@ -92,8 +92,8 @@ RELAY_DELAY_S, RELAY_LOSS = 0.1, 0.2
 # its state's way out). The TCP-only deployment (--tcp-links) reports its 3 s target. With
 # zenoh.best_effort_udp (the suite's default) the clock, the sensors, the commands and the team
 # channel cross a UDP link beside the TCP one, where a lost datagram costs one message and stalls
-# nothing: the target is 1.5 s. It is not met yet (docs/operations.md, "Lossy links"), so
-# the test asserts the TCP bound (plus 1 s) on either path.
+# nothing: the target and the test's bound are 1.5 s. The roles must not wait long for a
+# lost same-tick input either: the robots get BEST_EFFORT_SYNC_DEADLINE_S.
 TCP_LOSS_STALL_BOUND_S = 2 * (RELAY_DELAY_S + MAX_RTO_S)
 UDP_LOSS_SILENCE_BOUND_S = 1.5
 BEST_EFFORT_SYNC_DEADLINE_S = 0.15  # three ticks of 50 ms

@@ -3,10 +3,7 @@ each robot's stack (compose/robot.toml) under its own manager, joined over a bri
 endpoints. A match runs to completion through the coordinator's link cut for 10 s (the other
 robot elects itself within 3 s, the cut one rejoins within 3 s of the link coming back), with
 100 ms delay and 20 % loss on robot 2's links through the relays (TCP, and UDP beside it with
-zenoh.best_effort_udp): robot 2's longest silence stays within what TCP retransmission can cost.
-The issue's 1.5 s (UDP_LOSS_SILENCE_BOUND_S) is what `make faults` reports as the target; it is
-not met yet on this machine (docs/operations.md, "Lossy links"), so the test asserts the bound
-that holds."""
+zenoh.best_effort_udp): robot 2 is never silent 1.5 s longer than robot 1 on its clean link."""
 
 from __future__ import annotations
 
@@ -14,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from faults_suite import TCP_LOSS_STALL_BOUND_S, run_deployment
+from faults_suite import UDP_LOSS_SILENCE_BOUND_S, run_deployment
 
 ROBOT = Path(__file__).resolve().parents[2] / "compose" / "robot.toml"
 
@@ -30,8 +27,8 @@ def test_a_secure_match_across_namespaces_survives_a_cut_link_and_a_lossy_one(tm
         row = rows[kind]
         assert row["injected"] >= 1 and row["recovered"] == row["injected"], row
         # the takeover and rejoin targets, with a margin for a shared machine; the lossy link's
-        # silence within what retransmission can cost (faults_suite says why)
-        bound = TCP_LOSS_STALL_BOUND_S + 1.0 if kind == "delay-loss" else 2.0 * row["target_s"]
+        # silence within the issue's bound: best-effort traffic waits for no retransmission
+        bound = UDP_LOSS_SILENCE_BOUND_S if kind == "delay-loss" else 2.0 * row["target_s"]
         assert row["max_s"] <= bound, row
     assert ledger.lost == 0 and len(ledger.counted) == ledger.requested
     assert set(ledger.counted.values()) <= {"goal", "out", "blocked", "timeout"}

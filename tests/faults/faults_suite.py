@@ -1,6 +1,7 @@
 """The fault suite: faults injected into real matches (`cross launch`), each with its recovery time.
 
     python tests/faults/faults_suite.py [--short] [--json] [--seed N] [--compose FILE] [--no-netns]
+        [--udp-links] [--only-deployment]
 
 Each fault kind runs against a match of ``tests/faults/data/match.toml`` (the simulator and two
 blue robots of six role processes each, realtime) on a fresh loopback port, watched through a
@@ -32,8 +33,11 @@ zenoh client session on the match's hub:
 - ``delay-loss``: in the same match, robot 2 reaches the hub only through ``tests/netproxy.py``
   (100 ms delay, 20 % loss); recovered when its team states reach the hub to the end and the
   match completes; the number is how much longer robot 2's longest silence on the team channel
-  is than robot 1's on its clean link (both fall silent between trials), target 3 s.
-  Both skip, saying why, where namespaces cannot be created.
+  is than robot 1's on its clean link (both fall silent between trials): 3 s over TCP alone (the
+  default, reported as ``delay-loss tcp``); 1.5 s with ``--udp-links`` (``zenoh.best_effort_udp``:
+  robot 2's UDP link through a UDP relay beside its TCP one), which is not the default because
+  its link-down faults do not yet always recover (docs/operations.md).
+  Both skip, saying why, where namespaces cannot be created (``--only-deployment`` runs them alone).
 
 The table: faults injected, recovered, recovery p50/p95/max per kind, trials lost (requested
 trials without a counted result: must be 0), trials aborted and rerun, messages rejected. The
@@ -76,7 +80,7 @@ COMPOSE = HERE / "data" / "match.toml"
 ROLES = ("vision", "localization", "decision", "planning", "control", "communication")
 ROBOTS = (1, 2)
 RECOVERY_TARGET_S = {"sigkill": 3.0, "sigstop": 3.0, "bridge-kill": 10.0, "manager-kill": 30.0,
-                     "link-down takeover": 3.0, "link-down rejoin": 3.0, "delay-loss": 3.0}
+                     "link-down takeover": 3.0, "link-down rejoin": 3.0, "delay-loss": 1.5, "delay-loss tcp": 3.0}
 ROOT = HERE.parents[1]
 SIM_HOST = HERE.parent.parent / "compose" / "sim_host.toml"
 ROBOT_COMPOSE = ROOT / "compose" / "robot.toml"
@@ -86,9 +90,14 @@ RELAY_DELAY_S, RELAY_LOSS = 0.1, 0.2
 # Over TCP a lost segment comes late, by a retransmission timeout backing off to netproxy's cap,
 # and everything behind it waits. Robot 2 ticks on the simulator's clock, which crosses the same
 # link: its longest silence the relay can cause is two crossings at the cap (the clock's way in,
-# its state's way out). The delay-loss target is below that bound until the team channel leaves
-# TCP (issue 17, lossy links), so `make faults` reports it and the test asserts the bound.
+# its state's way out). The TCP-only deployment (the default) reports its 3 s target. With
+# zenoh.best_effort_udp (the suite's default) the clock, the sensors, the commands and the team
+# channel cross a UDP link beside the TCP one, where a lost datagram costs one message and stalls
+# nothing: the issue's target and the test's bound are 1.5 s. The roles must not wait long for a
+# lost same-tick input either: the robots get BEST_EFFORT_SYNC_DEADLINE_S.
 TCP_LOSS_STALL_BOUND_S = 2 * (RELAY_DELAY_S + MAX_RTO_S)
+UDP_LOSS_SILENCE_BOUND_S = 1.5
+BEST_EFFORT_SYNC_DEADLINE_S = 0.15  # three ticks of 50 ms
 LINK_DOWN_S = 10.0
 COMMAND_GAP_TARGET_S = 3.0
 MATCH_TIMEOUT_S = 400.0
@@ -417,23 +426,33 @@ class TeamChannel:
     def longest_silence_s(self, robot: int, since: float, cut: list[tuple[float, float]]) -> float:
         """The longest time ``robot`` was not heard after ``since``, leaving out the silences that
         overlap one of the ``cut`` windows of its own link (those are the link-down fault's)."""
+        return self.longest_silence(robot, since, cut)[0]
+
+    def longest_silence(self, robot: int, since: float, cut: list[tuple[float, float]]) -> tuple[float, float]:
+        """:meth:`longest_silence_s` and the wall-clock time it began (to find it in the logs)."""
         times = [at for at, r, _, _ in self.seen() if r == robot and at >= since]
-        gaps = [b - a for a, b in zip(times, times[1:])
+        gaps = [(b - a, a) for a, b in zip(times, times[1:])
                 if not any(a <= end and b >= start for start, end in cut)]
-        return max(gaps, default=math.inf)
+        gap, began = max(gaps, default=(math.inf, time.monotonic()))
+        return gap, time.time() - (time.monotonic() - began)
 
 
-def deployment(net, folder: Path, cuts: int) -> tuple[list[FaultRecovery], Ledger]:
+def deployment(net, folder: Path, cuts: int, udp: bool = False) -> tuple[list[FaultRecovery], Ledger]:
     """The secure per-robot deployment on ``net`` (a TeamNetwork of two robot hosts): ``cuts``
-    link cuts of the coordinator, robot 2 behind the lossy relay, the match to completion."""
+    link cuts of the coordinator, robot 2 behind the lossy relay (TCP, and with ``udp`` its
+    best-effort UDP link beside, through a UDP relay on the same port), the match to completion."""
     from cross import security
 
     creds = folder / "credentials"
     security.make_credentials(creds, ["blue"])
-    secure = ["--set", f'zenoh.credentials="{creds}"']
+    secure = ["--set", f'zenoh.credentials="{creds}"', *(["--set", "zenoh.best_effort_udp=true"] if udp else [])]
+    # a role waits for a same-tick input a second by default: over a lossy best-effort link a
+    # lost sensor would cost that wait, where a stale value is better (docs/operations.md)
+    short_waits = ["--set", f"sync_deadline_s={BEST_EFFORT_SYNC_DEADLINE_S}"] if udp else []
     hub = f"tcp/{net.address('sim')}:{HUB_PORT}"
     ledger = Ledger(requested=cuts + 1)
-    takeover, rejoin, lossy = FaultRecovery("link-down takeover"), FaultRecovery("link-down rejoin"), FaultRecovery("delay-loss")
+    takeover, rejoin = FaultRecovery("link-down takeover"), FaultRecovery("link-down rejoin")
+    lossy = FaultRecovery("delay-loss" if udp else "delay-loss tcp")
     started: list[subprocess.Popen] = []
 
     def start(host: str, argv: list[str], stdout=subprocess.PIPE) -> subprocess.Popen:
@@ -450,16 +469,17 @@ def deployment(net, folder: Path, cuts: int) -> tuple[list[FaultRecovery], Ledge
         if not _until(lambda: net.can_connect("robot1", net.address("sim"), HUB_PORT), 60):
             takeover.notes.append("the team hub never listened")
             return [takeover, rejoin, lossy], ledger
-        relay = start("robot2", [sys.executable, str(HERE.parent / "netproxy.py"), "--listen", f"127.0.0.1:{RELAY_PORT}",
-                                 "--to", f"{net.address('sim')}:{HUB_PORT}", "--delay-ms", str(round(RELAY_DELAY_S * 1000)), "--loss", str(RELAY_LOSS),
-                                 "--seed", "5"])
-        relay.stdout.readline()
+        for seed, kind in ((5, []), (6, ["--udp"]))[:2 if udp else 1]:
+            relay = start("robot2", [sys.executable, str(HERE.parent / "netproxy.py"), "--listen", f"127.0.0.1:{RELAY_PORT}",
+                                     "--to", f"{net.address('sim')}:{HUB_PORT}", "--delay-ms", str(round(RELAY_DELAY_S * 1000)),
+                                     "--loss", str(RELAY_LOSS), "--seed", str(seed), *kind])
+            relay.stdout.readline()
         for robot, connect in ((1, hub), (2, f"tcp/127.0.0.1:{RELAY_PORT}")):
             start(f"robot{robot}", [
-                sys.executable, "-m", "cross.cli", "launch", str(ROBOT_COMPOSE), *secure,
+                sys.executable, "-m", "cross.cli", "launch", str(ROBOT_COMPOSE), *secure, *short_waits,
                 "--set", f"run.name=blue-{robot}", "--set", f"robots.blue.robots=[{robot}]",
                 "--set", f'zenoh.connect=["{connect}"]', "--set", f'run.folder="{folder / f"robot{robot}"}"'],
-                stdout=subprocess.DEVNULL)
+                stdout=open(folder / f"robot{robot}.out", "w"))  # zenoh's own log (RUST_LOG) is there
         team = TeamChannel(start("sim", [
             sys.executable, "-m", "cross.cli", "echo", "cross/blue/*/communication/team", "--json",
             "--zenoh-connect", hub, "--zenoh-credentials", str(security.credential_path(creds, "observer"))]))
@@ -506,12 +526,13 @@ def deployment(net, folder: Path, cuts: int) -> tuple[list[FaultRecovery], Ledge
         last = team.last_from(2)
         # both robots fall silent between trials: what the lossy link adds is robot 2's longest
         # silence beyond robot 1's (whose link is clean), both without their link-down windows
-        silence = team.longest_silence_s(2, playing_since, lossy_cuts)
+        silence, began = team.longest_silence(2, playing_since, lossy_cuts)
         baseline = team.longest_silence_s(1, playing_since, clean_cuts)
         if code == 0 and last is not None and ledger.lost == 0:
             lossy.recovered = 1
             lossy.recovery_s.append(max(0.0, silence - baseline))
-        lossy.notes.append(f"longest silence {silence:.2f} s behind the relay, {baseline:.2f} s on a clean link; "
+        lossy.notes.append(f"longest silence {silence:.2f} s behind the relay (from "
+                           f"{time.strftime('%H:%M:%S', time.gmtime(began))}.{int(began % 1 * 10)} UTC), {baseline:.2f} s on a clean link; "
                            f"match exit {code}, {len(ledger.counted)} trial(s): {sorted(ledger.counted.values())}")
         return [takeover, rejoin, lossy], ledger
     finally:
@@ -525,7 +546,7 @@ def deployment(net, folder: Path, cuts: int) -> tuple[list[FaultRecovery], Ledge
                     proc.wait(10)
 
 
-def run_deployment(short: bool, folder: Path) -> tuple[list[FaultRecovery], Ledger | None, str]:
+def run_deployment(short: bool, folder: Path, udp: bool = False) -> tuple[list[FaultRecovery], Ledger | None, str]:
     """:func:`deployment` on a fresh team network; ``(outcomes, ledger, skip reason)``."""
     sys.path.insert(0, str(HERE.parent / "netns"))
     from netns_harness import NetnsUnavailable, TeamNetwork
@@ -535,11 +556,11 @@ def run_deployment(short: bool, folder: Path) -> tuple[list[FaultRecovery], Ledg
     except NetnsUnavailable as exc:
         return [], None, f"network namespaces cannot be created here: {exc}"
     with net:
-        outcomes, ledger = deployment(net, folder, cuts=1 if short else 3)
+        outcomes, ledger = deployment(net, folder, cuts=1 if short else 3, udp=udp)
     return outcomes, ledger, ""
 
 
-def run_suite(short: bool, seed: int, compose: Path, folder: Path, namespaces: bool = True) -> dict:
+def run_suite(short: bool, seed: int, compose: Path, folder: Path, namespaces: bool = True, udp: bool = False) -> dict:
     rng = np.random.default_rng(seed)
     kills = 8 if short else 50
     trials_per_match = 2 if short else 6  # matches long enough for the kills
@@ -609,7 +630,7 @@ def run_suite(short: bool, seed: int, compose: Path, folder: Path, namespaces: b
         match.close()
     skipped = "not asked for (--no-netns)"
     if namespaces:
-        deployed, deployed_ledger, skipped = run_deployment(short, folder)
+        deployed, deployed_ledger, skipped = run_deployment(short, folder, udp)
         outcomes += deployed
         if deployed_ledger is not None:
             ledgers.append(deployed_ledger)
@@ -624,6 +645,15 @@ def run_suite(short: bool, seed: int, compose: Path, folder: Path, namespaces: b
         "skipped": skipped,
         "ok": all(o.ok for o in outcomes) and lost == 0 and gap <= COMMAND_GAP_TARGET_S,
     }
+
+
+def deployment_report(short: bool, folder: Path, udp: bool) -> dict:
+    """The report of the per-robot deployment faults alone (link-down, delay-loss)."""
+    outcomes, ledger, skipped = run_deployment(short, folder, udp)
+    lost = ledger.lost if ledger is not None else 0
+    return {"faults": [o.row() for o in outcomes], "trials_lost": lost, "trials_aborted_and_rerun": 0,
+            "messages_rejected": 0, "longest_command_gap_s": 0.0, "skipped": skipped,
+            "ok": bool(outcomes) and all(o.ok for o in outcomes) and lost == 0}
 
 
 def print_table(report: dict) -> None:
@@ -649,9 +679,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--compose", type=Path, default=COMPOSE)
     parser.add_argument("--no-netns", action="store_true", help="leave out the per-robot deployment faults")
+    parser.add_argument("--udp-links", action="store_true",
+                        help="the deployment with zenoh.best_effort_udp: robot 2's UDP link beside its TCP one (delay-loss target 1.5 s)")
+    parser.add_argument("--only-deployment", action="store_true", help="only the per-robot deployment faults")
     args = parser.parse_args(argv)
     folder = Path(tempfile.mkdtemp(prefix="qcbr-faults-"))
-    report = run_suite(args.short, args.seed, args.compose, folder, namespaces=not args.no_netns)
+    if args.only_deployment:
+        report = deployment_report(args.short, folder, udp=args.udp_links)
+    else:
+        report = run_suite(args.short, args.seed, args.compose, folder, namespaces=not args.no_netns,
+                           udp=args.udp_links)
     if args.json:
         print(json.dumps(report))
     else:

@@ -2,7 +2,8 @@
 each robot's stack (compose/robot.toml) under its own manager, joined over a bridge with explicit
 endpoints. A match runs to completion through the coordinator's link cut for 10 s (the other
 robot elects itself within 3 s, the cut one rejoins within 3 s of the link coming back), with
-100 ms delay and 20 % loss on robot 2's link through the relay."""
+100 ms delay and 20 % loss on robot 2's link through the relay (TCP: the suite's default path;
+zenoh.best_effort_udp's is `faults_suite.py --udp-links`, not yet reliable enough to assert)."""
 
 from __future__ import annotations
 
@@ -22,12 +23,12 @@ def test_a_secure_match_across_namespaces_survives_a_cut_link_and_a_lossy_one(tm
     if skipped:
         pytest.skip(skipped)
     rows = {o.kind: o.row() for o in outcomes}
-    for kind in ("link-down takeover", "link-down rejoin", "delay-loss"):
+    for kind in ("link-down takeover", "link-down rejoin", "delay-loss tcp"):
         row = rows[kind]
         assert row["injected"] >= 1 and row["recovered"] == row["injected"], row
         # the takeover and rejoin targets, with a margin for a shared machine; the lossy TCP
         # link's silence within what retransmission can cost (faults_suite says why)
-        bound = TCP_LOSS_STALL_BOUND_S + 1.0 if kind == "delay-loss" else 2.0 * row["target_s"]
+        bound = TCP_LOSS_STALL_BOUND_S + 1.0 if kind == "delay-loss tcp" else 2.0 * row["target_s"]
         assert row["max_s"] <= bound, row
     assert ledger.lost == 0 and len(ledger.counted) == ledger.requested
     assert set(ledger.counted.values()) <= {"goal", "out", "blocked", "timeout"}

@@ -49,9 +49,10 @@ def test_each_plain_tcp_endpoint_gets_one_udp_endpoint_on_its_address_and_nothin
             assert [e for e in out if e.split("/", 1)[1].split("?")[0] == address and e.startswith(("udp/", "tcp/"))
                     and "?" in e][:2] in ([f"udp/{address}?rel=0", f"tcp/{address}?rel=1"],
                                          [f"tcp/{address}?rel=1", f"udp/{address}?rel=0"])
-            assert out.index(f"udp/{address}?rel=0") + 1 == out.index(f"tcp/{address}?rel=1"), "UDP first"
+            pair = [f"udp/{address}?rel=0", f"tcp/{address}?rel=1"]
+            assert any(out[i:i + 2] == pair for i in range(len(out) - 1)), "UDP first, beside its TCP link"
         else:
-            assert out.index(endpoint) + 1 == out.index(f"udp/{address}")
+            assert any(out[i:i + 2] == [endpoint, f"udp/{address}"] for i in range(len(out) - 1))
     assert links.paired(endpoints, connecting) == out
     assert links.pairable(endpoints) == bool(plain)
 

@@ -21,7 +21,7 @@ EXERCISED = {
     "/opt/cross/bin/pip install --no-index --find-links ": (
         "tests/deploy/deploy_files.py", '"install", "--quiet", "--no-index", "--find-links"'),
     "systemd-analyze verify ": ("tests/deploy/test_deploy_systemd.py", '"verify", "--man=no"'),
-    "cross credentials make ": ("tests/netns/test_netns_deploy.py", '"credentials", "make", "--team", "blue"'),
+    "cross security init ": ("tests/netns/test_netns_deploy.py", '"security", "init", str(creds), "--team", "blue"'),
     "cross doctor ": ("tests/netns/test_netns_deploy.py", '"doctor", "--connect", hub'),
     "cross status ": ("tests/netns/test_netns_deploy.py", '"status", "--json", "--manager"'),
 }
@@ -58,7 +58,7 @@ def test_every_command_is_run_by_a_test_or_marked_as_needing_real_hardware():
 def test_every_cross_command_of_the_page_parses():
     shown = [shlex.split(command.split(" && ")[0]) for command, _ in _commands()]
     crosses = [argv for argv in shown if argv[0] == "cross"]
-    assert {argv[1] for argv in crosses} == {"credentials", "doctor", "status"}
+    assert {argv[1] for argv in crosses} == {"security", "doctor", "status"}
     for argv in crosses:
         cli.parser().parse_args(argv[1:])  # a bad flag would exit 2
 

@@ -21,27 +21,9 @@ from cross.config import SessionConfig, free_port
 from cross.session import open_session
 from cross.view.live import Slots, subscriptions
 from experiment.launch import launch
-from view_harness import ROOT, env, viewer, wait_until, ws_for
+from view_harness import ROOT, env, state_frame_until, viewer, wait_until
 
 ECHOES = ROOT / "tests" / "cross" / "data" / "echoes.toml"
-
-
-def _frames_until(url: str, done, timeout_s: float) -> dict | None:
-    """State frames from the viewer until ``done(frame)``; that frame, or None at the timeout."""
-    client = ws_for(url)
-    client.sock.settimeout(2.0)
-    deadline = time.monotonic() + timeout_s
-    try:
-        while time.monotonic() < deadline:
-            try:
-                frame = client.message()
-            except (TimeoutError, OSError):
-                continue
-            if frame["type"] == "state" and done(frame):
-                return frame
-        return None
-    finally:
-        client.close()
 
 
 def _relay(inbox: queue.SimpleQueue, session, relayed: set, stop: threading.Event) -> None:
@@ -78,10 +60,10 @@ def test_the_viewer_puts_nothing_on_the_network_it_watches(tmp_path):
         relaying.start()
         try:
             with viewer("--listen", "127.0.0.1:0", "--zenoh-connect", hub) as (_, url):
-                seen = _frames_until(url, lambda f: f["truth"] and len([r for r in f["robots"] if "pose" in r]) == 4
+                seen = state_frame_until(url, lambda f: f["truth"] and len([r for r in f["robots"] if "pose" in r]) == 4
                                      and f["source"] == "stream", 90)
                 assert seen, "the viewer never showed the launch's truth and four robots' poses from the view stream"
-                _frames_until(url, lambda f: False, 3.0)  # a page connected for 3 s more: frames pushed, status polled
+                state_frame_until(url, lambda f: False, 3.0)  # a page connected for 3 s more: frames pushed, status polled
         finally:
             stop.set()
             relaying.join(5)
@@ -122,13 +104,13 @@ def test_in_a_secure_launch_the_observers_credential_shows_the_processes_and_a_t
         observer = str(security.credential_path(creds, "observer"))
         with viewer("--listen", "127.0.0.1:0", "--zenoh-connect", hub, "--zenoh-credentials", observer,
                     timeout_s=60) as (_, url):
-            seen = _frames_until(url, lambda f: processes(f) == 3, 60)
+            seen = state_frame_until(url, lambda f: processes(f) == 3, 60)
             assert seen, "the observer's view never listed the launch's three processes"
             assert {p["state"] for s in seen["status"] for p in s["processes"]} <= {"starting", "running"}
         blue = str(security.credential_path(creds, "blue"))
         with viewer("--listen", "127.0.0.1:0", "--zenoh-connect", hub, "--zenoh-credentials", blue) as (_, url):
             # a frame comes once a status query has been answered, or not (status_age_s set)
-            seen = _frames_until(url, lambda f: f["status_age_s"] is not None, 20)
+            seen = state_frame_until(url, lambda f: f["status_age_s"] is not None, 20)
             assert seen is not None and processes(seen) == 0, "a team's credential read the managers' status"
         done = subprocess.run([sys.executable, "-m", "cross.cli", "view", "--listen", "127.0.0.1:0",
                                "--zenoh-connect", hub], env=env(), capture_output=True, text=True, timeout=60)

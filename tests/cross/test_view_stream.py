@@ -26,7 +26,7 @@ from cross.view.snapshot import VIEW_KEY, ViewState
 from cross.view.stream import RateCap, ViewStream
 from cross.view.sources import BELIEFS_WAIT_S, UNWATCHED_S
 from experiment.launch import launch
-from view_harness import ROOT, viewer, wait_until, ws_for
+from view_harness import ROOT, state_frame_until, viewer, wait_until
 
 PERIOD_S = 0.05
 
@@ -212,23 +212,6 @@ def test_a_snapshot_holds_what_the_viewers_own_subscriptions_gave():
     assert viewer_new.decoder.total_errors == viewer_old.decoder.total_errors == 0
 
 
-def _state_frames(url: str, done, timeout_s: float) -> dict | None:
-    client = ws_for(url)
-    client.sock.settimeout(2.0)
-    deadline = time.monotonic() + timeout_s
-    try:
-        while time.monotonic() < deadline:
-            try:
-                frame = client.message()
-            except (TimeoutError, OSError):
-                continue
-            if frame["type"] == "state" and done(frame):
-                return frame
-        return None
-    finally:
-        client.close()
-
-
 def _complete(frame: dict) -> bool:
     robots = [r for r in frame["robots"] if {"pose", "percepts", "intent"} <= set(r)]
     return bool(frame["truth"]) and len(robots) == 4 and any("retrieved" in r for r in robots)
@@ -243,7 +226,7 @@ def test_a_watched_lockstep_match_streams_at_20_hz_shows_everything_and_plays_as
         match.session.declare_subscriber(VIEW_KEY, lambda s: heard.append(time.monotonic()))
         with viewer("--listen", "127.0.0.1:0", "--zenoh-connect", match.hub, timeout_s=60) as (proc, url):
             # before the simulator's first snapshot the viewer may read every message for a moment
-            frame = _state_frames(url, lambda f: f["source"] == "stream" and _complete(f), 120)
+            frame = state_frame_until(url, lambda f: f["source"] == "stream" and _complete(f), 120)
             assert frame is not None, "the viewer never showed the whole match from the stream"
         finished = match.finish(timeout_s=240)
     # the seeded trial is the frozen one (tests/processes/data/frozen_trials.jsonl: midfield, qcbr)
@@ -282,18 +265,18 @@ def test_without_a_stream_the_viewer_reads_every_message_and_adds_the_robots_to_
     with viewer("--listen", "127.0.0.1:0", "--zenoh-connect", endpoint) as (proc, url):
         feeder.start()
         try:
-            frame = _state_frames(url, lambda f: f["truth"] and f["robots"], 30)
+            frame = state_frame_until(url, lambda f: f["truth"] and f["robots"], 30)
             assert frame and frame["source"] == "messages", frame
             assert frame["robots"][0]["pose"]["x_m"] == -1.0 and frame["robots"][0]["age_s"]["pose"] < 0.5
             snapshots.set()
-            frame = _state_frames(url, lambda f: f["source"] != "messages", 20)
+            frame = state_frame_until(url, lambda f: f["source"] != "messages", 20)
             assert frame and frame["source"] == "stream" and frame["truth"], frame
-            frame = _state_frames(url, lambda f: f["robots"][0]["age_s"]["pose"] > 1.0, BELIEFS_WAIT_S)
+            frame = state_frame_until(url, lambda f: f["robots"][0]["age_s"]["pose"] > 1.0, BELIEFS_WAIT_S)
             assert frame and frame["source"] == "stream", "positive control: on the stream alone, the robot is not read"
-            frame = _state_frames(url, lambda f: f["robots"][0]["age_s"]["pose"] < 0.5, BELIEFS_WAIT_S + 10)
+            frame = state_frame_until(url, lambda f: f["robots"][0]["age_s"]["pose"] < 0.5, BELIEFS_WAIT_S + 10)
             assert frame and frame["source"] == "stream+messages" and frame["truth"], "the robot's own messages, fresh"
             snapshots.clear()
-            frame = _state_frames(url, lambda f: f["source"] == "messages", 20)
+            frame = state_frame_until(url, lambda f: f["source"] == "messages", 20)
             assert frame and frame["truth"] and frame["robots"], "a stream that stops: every message again"
         finally:
             stop.set()
@@ -316,7 +299,7 @@ def test_a_viewer_without_a_page_subscribes_to_nothing_and_a_page_brings_the_str
         began = time.monotonic()
         assert wait_until(lambda: not stream.active, UNWATCHED_S + 10), "no page: the viewer stops subscribing"
         assert time.monotonic() - began >= UNWATCHED_S - 2.0, "the stream was dropped before the grace ran out"
-        frame = _state_frames(url, lambda f: f["source"] == "stream" and f["truth"], 20)
+        frame = state_frame_until(url, lambda f: f["source"] == "stream" and f["truth"], 20)
         assert frame and stream.active and frame["truth"]["tick"] > 0, frame
         proc.send_signal(signal.SIGTERM)
         proc.wait(10)

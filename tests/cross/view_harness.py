@@ -209,3 +209,21 @@ def wait_until(predicate, timeout_s: float, every_s: float = 0.25):
         time.sleep(every_s)
         value = predicate()
     return value
+
+
+def state_frame_until(url: str, done, timeout_s: float) -> dict | None:
+    """State frames from the viewer at ``url`` until ``done(frame)``; that frame, or None at the timeout."""
+    client = ws_for(url)
+    client.sock.settimeout(2.0)
+    deadline = time.monotonic() + timeout_s
+    try:
+        while time.monotonic() < deadline:
+            try:
+                frame = client.message()
+            except (TimeoutError, OSError):
+                continue
+            if frame["type"] == "state" and done(frame):
+                return frame
+        return None
+    finally:
+        client.close()

@@ -215,13 +215,15 @@ def preference(base: LearnedCaseBase, policy: LearningPolicy) -> Optional[Prefer
     credited case's worth (``policy.worth``), and that of a case never played for the others."""
     if not policy.rank_by_worth:
         return None
-    margin = None if policy.rank_margin < 0 else policy.rank_margin
     if policy.worth == "lower":
-        worth = {case_id: utility(r.credit) for case_id, r in base.records.items() if r.credit.uses}
-        return Preference(worth=worth, default=0.0, depth=policy.rank_depth, margin=margin)
-    worth = {case_id: posterior_worth(r.credit.successes, r.credit.uses, policy.prior, policy.prior_weight)
-             for case_id, r in base.records.items() if r.credit.uses}
-    return Preference(worth=worth, default=policy.prior, depth=policy.rank_depth, margin=margin)
+        value, untried = utility, 0.0
+    else:
+        def value(c) -> float:
+            return posterior_worth(c.successes, c.uses, policy.prior, policy.prior_weight)
+        untried = policy.prior
+    worth = {case_id: value(r.credit) for case_id, r in base.records.items() if r.credit.uses}
+    return Preference(worth=worth, default=untried, depth=policy.rank_depth,
+                      margin=None if policy.rank_margin < 0 else policy.rank_margin)
 
 
 def _worth(c, optimistic: bool) -> tuple[float, float]:

@@ -5,7 +5,8 @@ A learning robot with ``learning.share`` publishes :class:`CaseShare` messages o
 each sent once, oldest first, no faster than ``bytes_per_s`` on average (a token bucket of
 ``burst_bytes``; the size counted is the MessagePack encoding). Its teammates read them and learn
 as if they had played the plays themselves: a shared case is retained (merged into a
-near-duplicate, or added), a shared outcome credits the case of that id when they hold one.
+near-duplicate, or added), a shared outcome credits the case of that id when they hold one (in
+its scene context too, when both credit in context).
 
 Every message is checked before use, for shape (by its type's bounds, on decoding) and meaning:
 it must come from another robot of this team that plays in the launch (``team_robots``), and
@@ -21,13 +22,13 @@ share is).
 from __future__ import annotations
 
 from collections import deque
-from typing import Annotated
+from typing import Annotated, Optional
 
 import msgspec
 
 from cross.messages import Message
 from qcbr.cases import Case
-from qcbr.credit import Outcome
+from qcbr.credit import ContextKey, Outcome
 
 CaseId = Annotated[str, msgspec.Meta(min_length=1, max_length=200)]
 MAX_CASES = 4  # per message: a case is some 400 bytes
@@ -41,9 +42,10 @@ class ShareParams(msgspec.Struct, kw_only=True, frozen=True, forbid_unknown_fiel
     burst_bytes: Annotated[int, msgspec.Meta(ge=1024, le=16384)] = 4096
 
 
-class CreditNote(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
+class CreditNote(msgspec.Struct, frozen=True, forbid_unknown_fields=True, omit_defaults=True):
     case: CaseId
     outcome: Outcome
+    context: Optional[ContextKey] = None  # the scene context it was credited in, if any
 
 
 class CaseShare(Message):
@@ -85,8 +87,8 @@ class Outbox:
     def tell_case(self, case: Case) -> None:
         self._queue(self.cases, case)
 
-    def tell_credit(self, case_id: str, outcome: str) -> None:
-        self._queue(self.credits, CreditNote(case_id, outcome))
+    def tell_credit(self, case_id: str, outcome: str, context: str | None = None) -> None:
+        self._queue(self.credits, CreditNote(case_id, outcome, context))
 
     def _queue(self, queue: deque, item) -> None:
         size = len(msgspec.msgpack.encode(item))

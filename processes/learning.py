@@ -34,6 +34,7 @@ from cross.config import ConfigError
 from processes.case_sharing import CaseShare, Outbox, ShareParams, refusal, retained_prefix
 from processes.strategies.play_judge import JudgeParams, PlayJudge, Verdict
 from processes.strategies.retained_case import retained_case
+from processes.strategies.scene_context import scene_context
 from qcbr.casebase_io import load_learned, save_learned
 from qcbr.cases import CaseBase
 from qcbr.errors import QcbrError
@@ -149,11 +150,11 @@ class Learner:
         base = self.base
         for v in verdicts:
             if not v.fallback:
-                before = base.step
-                base = credit(base, v.case, v.outcome)
+                before, context = base.step, self._context(v)
+                base = credit(base, v.case, v.outcome, context)
                 self.counts.credited += base.step > before
                 if base.step > before and self.outbox is not None:
-                    self.outbox.tell_credit(v.case, v.outcome)
+                    self.outbox.tell_credit(v.case, v.outcome, context)
             elif v.outcome == "goal":
                 base = self._retain(base, v)
         self._keep(base)
@@ -177,9 +178,10 @@ class Learner:
                     base, _ = retain(base, case, self.policy)
                     self.counts.received += 1
             held = {c.id for c in base.cases.cases}
+            in_context = self.policy.context == "scene"
             for note in share.credits:
                 if note.case in held:
-                    base = credit(base, note.case, note.outcome)
+                    base = credit(base, note.case, note.outcome, note.context if in_context else None)
         self._keep(base)
 
     def take_share(self) -> CaseShare | None:
@@ -212,9 +214,14 @@ class Learner:
                     self.outbox.tell_case(new)
         else:
             self.counts.merged += 1
+        context = self._context(v)
         if self.outbox is not None:
-            self.outbox.tell_credit(kept, "goal")
-        return credit(base, kept, "goal")
+            self.outbox.tell_credit(kept, "goal", context)
+        return credit(base, kept, "goal", context)
+
+    def _context(self, v: Verdict) -> str | None:
+        """The scene context a play is credited in (``policy.context``), or None."""
+        return scene_context(v.scene) if self.policy.context == "scene" else None
 
     def _teach(self) -> None:
         """Give the strategy the usable cases and what they are worth; the same case base as

@@ -4,7 +4,9 @@
 - A learned case-base file (docs/learning.md §5) is ``{"format": "qcbr-casebase/2", "cases": [...],
   "records": {ID: record}, "step": N, "forgotten": N, "evicted": N}``: version 1 plus the
   :class:`~qcbr.credit.CaseRecord` of each case that has one, the learning step, and how many
-  cases maintenance has deleted. Both versions are read everywhere; a version-1
+  cases maintenance has deleted. ``qcbr-casebase/3`` is version 2 whose records may also hold
+  credit per scene context (``contexts``); a base without any is written as version 2, so a
+  reader of version 2 still reads it. Every version is read everywhere; a version-1
   file read as a learned base has every case authored and uncredited.
 - A problem file is JSON ``{"problem": {...}}`` with the ``problem`` object of the case format, and
   optionally ``"metric": {...}`` (a :class:`~qcbr.cases.MetricScene`) for the metric baseline.
@@ -31,7 +33,8 @@ from qcbr.errors import QcbrError
 from qcbr.learned import LearnedCaseBase, learned
 
 FORMAT_LEARNED = "qcbr-casebase/2"
-FORMATS = ("qcbr-casebase/1", FORMAT_LEARNED)
+FORMAT_CONTEXTS = "qcbr-casebase/3"  # records with credit per context
+FORMATS = ("qcbr-casebase/1", FORMAT_LEARNED, FORMAT_CONTEXTS)
 
 
 class ProblemFile(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
@@ -42,9 +45,10 @@ class ProblemFile(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
 
 
 class LearnedFile(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
-    """The contents of a ``qcbr-casebase/2`` file, as written (records in case-base order)."""
+    """The contents of a ``qcbr-casebase/2`` or ``/3`` file, as written (records in case-base
+    order)."""
 
-    format: Literal["qcbr-casebase/2"]
+    format: Literal["qcbr-casebase/2", "qcbr-casebase/3"]
     cases: tuple[Case, ...]
     records: dict[str, CaseRecord] = {}
     step: Annotated[int, msgspec.Meta(ge=0)] = 0
@@ -78,9 +82,14 @@ def load_learned(path: str) -> LearnedCaseBase:
         version = msgspec.json.decode(data, type=_Header).format
     except (msgspec.DecodeError, msgspec.ValidationError):
         version = None  # decoding as version 1 says what is wrong
-    if version != FORMAT_LEARNED:
+    if version not in (FORMAT_LEARNED, FORMAT_CONTEXTS):
         return learned(_parse(path, data, CaseBase))
     file = _parse(path, data, LearnedFile)
+    if version == FORMAT_LEARNED:
+        held = next((k for k, r in file.records.items() if r.contexts), None)
+        if held is not None:
+            raise QcbrError(f"{path}: records[{held!r}].contexts: credit per context needs "
+                            f"format {FORMAT_CONTEXTS!r}, the file says {FORMAT_LEARNED!r}")
     try:
         return LearnedCaseBase(cases=CaseBase(cases=file.cases), records=file.records, step=file.step,
                                forgotten=file.forgotten, evicted=file.evicted)
@@ -94,10 +103,12 @@ def save_casebase(casebase: CaseBase, path: str) -> None:
 
 
 def save_learned(base: LearnedCaseBase, path: str) -> None:
-    """Write ``base`` as a ``qcbr-casebase/2`` file, atomically like :func:`save_casebase`; the
-    records follow the case-base order, so equal bases give equal files."""
+    """Write ``base`` as a ``qcbr-casebase/2`` file (``/3`` when a record holds credit per
+    context), atomically like :func:`save_casebase`; the records follow the case-base order, so
+    equal bases give equal files."""
     records = {c.id: base.records[c.id] for c in base.cases.cases if c.id in base.records}
-    file = LearnedFile(format=FORMAT_LEARNED, cases=base.cases.cases, records=records, step=base.step,
+    version = FORMAT_CONTEXTS if any(r.contexts for r in records.values()) else FORMAT_LEARNED
+    file = LearnedFile(format=version, cases=base.cases.cases, records=records, step=base.step,
                        forgotten=base.forgotten, evicted=base.evicted)
     _write_atomic(msgspec.json.encode(file), path)
 

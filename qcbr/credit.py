@@ -12,7 +12,9 @@ uncertainty, the same rule for the qualitative and the metric method:
 
 A :class:`CaseRecord` is what the case base keeps about a case beyond the case: where it came from
 (authored, retained from play, or authored and merged with a retained play), the learning step at
-which it entered, and its credit.
+which it entered, and its credit, in all and, when the plays were credited in context, per scene
+context (:data:`ContextKey`, docs/learning.md §3): a case may work in one kind of scene and fail
+in another.
 """
 
 from __future__ import annotations
@@ -35,6 +37,13 @@ Z = 1.96
 SUCCESS_WEIGHT = {"goal": 1.0, "shot": 0.5, "lost": 0.0, "out": 0.0, "blocked": 0.0, "timeout": 0.0}
 
 Count = Annotated[int, msgspec.Meta(ge=0)]
+#: A scene context: a short string naming the kind of scene a play was decided in (how it is made is
+#: the caller's: processes/strategies/scene_context.py in play). Bounded, as it is read from files
+#: and teammates.
+ContextKey = Annotated[str, msgspec.Meta(min_length=1, max_length=160)]
+#: How many contexts a record keeps the credit of; beyond it the least played goes (its plays stay
+#: in the record's overall credit).
+MAX_CONTEXTS = 64
 
 
 class Credit(msgspec.Struct, frozen=True, omit_defaults=True, forbid_unknown_fields=True):
@@ -58,6 +67,13 @@ class Credit(msgspec.Struct, frozen=True, omit_defaults=True, forbid_unknown_fie
         return self.goal + 0.5 * self.shot
 
 
+class InContext(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
+    """The credit of a case's plays decided in one scene context."""
+
+    context: ContextKey
+    credit: Credit
+
+
 class CaseRecord(msgspec.Struct, frozen=True, omit_defaults=True, forbid_unknown_fields=True):
     """What the case base knows about a case: origin, the step it entered at, its credit.
 
@@ -69,6 +85,7 @@ class CaseRecord(msgspec.Struct, frozen=True, omit_defaults=True, forbid_unknown
     origin: Origin = "authored"
     created: Count = 0
     credit: Credit = Credit()
+    contexts: Annotated[tuple[InContext, ...], msgspec.Meta(max_length=MAX_CONTEXTS)] = ()
 
 
 def credited(credit: Credit, outcome: Outcome) -> Credit:
@@ -76,6 +93,24 @@ def credited(credit: Credit, outcome: Outcome) -> Credit:
     if outcome not in SUCCESS_WEIGHT:
         raise QcbrError(f"unknown outcome {outcome!r} (expected one of {'|'.join(OUTCOMES)})")
     return msgspec.structs.replace(credit, **{outcome: getattr(credit, outcome) + 1})
+
+
+def credited_in(record: CaseRecord, outcome: Outcome, context: str | None) -> CaseRecord:
+    """``record`` with one more play that ended in ``outcome``, counted in all and, when a
+    ``context`` is given, in that context (the least played context makes room, the first of
+    equals, once :data:`MAX_CONTEXTS` are kept)."""
+    total = credited(record.credit, outcome)
+    if context is None:
+        return msgspec.structs.replace(record, credit=total)
+    contexts = list(record.contexts)
+    at = next((i for i, c in enumerate(contexts) if c.context == context), None)
+    if at is None:
+        if len(contexts) >= MAX_CONTEXTS:
+            del contexts[min(range(len(contexts)), key=lambda i: contexts[i].credit.uses)]
+        contexts.append(InContext(context, credited(Credit(), outcome)))
+    else:
+        contexts[at] = InContext(context, credited(contexts[at].credit, outcome))
+    return msgspec.structs.replace(record, credit=total, contexts=tuple(contexts))
 
 
 def wilson(successes: float, n: int, z: float = Z) -> tuple[float, float]:

@@ -23,7 +23,7 @@ import msgspec
 
 from qcbr.cases import Case, CaseBase, MetricPart, reordered
 from qcbr.cnd import distance_matrix
-from qcbr.credit import CaseRecord, Outcome, credited, failing, utility, wilson
+from qcbr.credit import CaseRecord, Outcome, credited, credited_in, failing, utility, wilson
 from qcbr.eopra import LABEL_INDEX
 from qcbr.errors import QcbrError
 from qcbr.preference import Preference, posterior_worth
@@ -54,6 +54,12 @@ class LearningPolicy(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
       only a case that has scored goes before the ranking's first (exploiting). ``rank_margin``:
       the qualitative retriever weighs only cases within this many CND steps (DistQ) of the
       least distance among those weighed, besides its ranking's first (-1: no margin).
+    - ``context``: with ``"scene"``, a play's outcome is credited in the context of the scene it
+      was decided in as well as in all, and a retrieval weighs a case's worth in the query's
+      context (:mod:`qcbr.preference`, "In context"); ``"none"``: one worth per case.
+      ``context_prior``: what a case's worth in a context starts from, before its plays there:
+      ``"case"``, its overall worth (a case proven elsewhere is tried first, and has to fail here
+      to give way); ``"flat"``, ``prior`` (what it earned elsewhere does not carry over).
     """
 
     min_uses: Annotated[int, msgspec.Meta(ge=1, le=1_000_000)] = 3
@@ -68,6 +74,8 @@ class LearningPolicy(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     prior_weight: Annotated[float, msgspec.Meta(gt=0.0, le=1000.0)] = 2.0
     worth: Literal["mean", "lower"] = "mean"
     rank_margin: Annotated[int, msgspec.Meta(ge=-1, le=1000)] = -1
+    context: Literal["none", "scene"] = "none"
+    context_prior: Literal["case", "flat"] = "case"
 
     def __post_init__(self) -> None:
         # Meta bounds hold for decoded policies; this holds them for constructed ones too.
@@ -103,6 +111,10 @@ class LearnedCaseBase(msgspec.Struct, frozen=True):
                 raise QcbrError(f"records[{case_id!r}]: no case has this id")
             if rec.created > self.step:
                 raise QcbrError(f"records[{case_id!r}].created: {rec.created} is after step {self.step}")
+            named = [c.context for c in rec.contexts]
+            if len(set(named)) != len(named):
+                twice = next(k for k in named if named.count(k) > 1)
+                raise QcbrError(f"records[{case_id!r}].contexts: context {twice!r} is given twice")
 
     def record(self, case_id: str) -> CaseRecord:
         """The record of ``case_id`` (authored and uncredited when it has none)."""
@@ -118,8 +130,10 @@ def learned(base: CaseBase) -> LearnedCaseBase:
     return LearnedCaseBase(cases=base, records={}, step=0)
 
 
-def credit(base: LearnedCaseBase, case_id: str, outcome: Outcome) -> LearnedCaseBase:
-    """Count one play of ``case_id`` that ended in ``outcome``; the step advances by one.
+def credit(base: LearnedCaseBase, case_id: str, outcome: Outcome,
+           context: Optional[str] = None) -> LearnedCaseBase:
+    """Count one play of ``case_id`` that ended in ``outcome``, in all and, when given, in the
+    scene ``context`` it was decided in; the step advances by one.
 
     An id the base does not hold (the reactive fallback ``"reactive"``, or a case forgotten since
     it was adopted) leaves the base unchanged.
@@ -127,9 +141,8 @@ def credit(base: LearnedCaseBase, case_id: str, outcome: Outcome) -> LearnedCase
     if case_id == REACTIVE_ID or case_id not in _index(base.cases):
         credited(AUTHORED.credit, outcome)  # an unknown outcome is still an error
         return base
-    rec = base.record(case_id)
     records = dict(base.records)
-    records[case_id] = msgspec.structs.replace(rec, credit=credited(rec.credit, outcome))
+    records[case_id] = credited_in(base.record(case_id), outcome, context)
     return msgspec.structs.replace(base, records=records, step=base.step + 1)
 
 
@@ -212,18 +225,27 @@ def usable(base: LearnedCaseBase, policy: LearningPolicy) -> CaseBase:
 
 def preference(base: LearnedCaseBase, policy: LearningPolicy) -> Optional[Preference]:
     """What retrieval weighs the applicable cases by, or None (``rank_by_worth`` off): every
-    credited case's worth (``policy.worth``), and that of a case never played for the others."""
+    credited case's worth (``policy.worth``), that of a case never played for the others, and
+    with ``policy.context = "scene"`` the worth of each case in each context it was played in."""
     if not policy.rank_by_worth:
         return None
-    if policy.worth == "lower":
-        value, untried = utility, 0.0
-    else:
-        def value(c) -> float:
-            return posterior_worth(c.successes, c.uses, policy.prior, policy.prior_weight)
-        untried = policy.prior
-    worth = {case_id: value(r.credit) for case_id, r in base.records.items() if r.credit.uses}
+    lower = policy.worth == "lower"
+    untried = 0.0 if lower else policy.prior
+
+    def value(c, prior: float) -> float:
+        return utility(c) if lower else posterior_worth(c.successes, c.uses, prior, policy.prior_weight)
+
+    worth = {case_id: value(r.credit, policy.prior) for case_id, r in base.records.items() if r.credit.uses}
+    in_context: dict[str, dict[str, float]] = {}
+    flat = policy.context_prior == "flat"
+    if policy.context == "scene":
+        for case_id, r in base.records.items():
+            start = policy.prior if flat else worth.get(case_id, untried)
+            for held in r.contexts:
+                in_context.setdefault(held.context, {})[case_id] = value(held.credit, start)
     return Preference(worth=worth, default=untried, depth=policy.rank_depth,
-                      margin=None if policy.rank_margin < 0 else policy.rank_margin)
+                      margin=None if policy.rank_margin < 0 else policy.rank_margin,
+                      in_context=in_context, local=policy.context == "scene" and flat)
 
 
 def _worth(c, optimistic: bool) -> tuple[float, float]:

@@ -159,8 +159,9 @@ class MetricRetriever:
     def nbytes(self) -> int:
         return sum(b.nbytes for b in self.blocks.values())
 
-    def retrieve(self, scene: MetricScene) -> MetricRetrieval:
-        """The best applicable case for ``scene`` (see the module docstring)."""
+    def retrieve(self, scene: MetricScene, context: Optional[str] = None) -> MetricRetrieval:
+        """The best applicable case for ``scene`` (see the module docstring); ``context`` names the
+        scene's kind for a :attr:`prefer` that weighs worth in context, and is otherwise unused."""
         shape = (len(scene.teammates), len(scene.opponents))
         block = self.blocks.get(shape)
         if block is None:
@@ -214,7 +215,7 @@ class MetricRetriever:
         rank = good[np.lexsort((keep[good], q[good], cost[good]))][:need]
         cases = self.casebase.cases
         if prefer is not None:
-            k = prefer.pick([cases[block.index[keep[r]]].id for r in rank])
+            k = prefer.pick([cases[block.index[keep[r]]].id for r in rank], None, context)
             rank = np.concatenate((rank[k:k + 1], rank[:k], rank[k + 1:]))
         ranking = tuple(MetricRanked(id=cases[block.index[keep[r]]].id, sim=float(np.exp(-q[r])),
                                      cost_m=float(cost[r])) for r in rank)

@@ -17,12 +17,18 @@ worth ``prior`` (``default``): a case that keeps failing falls below the untried
 that scores rises above them, so the team stops replaying an exact match that loses and keeps
 playing a near match that wins. With no preference the retrievers are exactly Algorithm 1 and
 Ros et al.'s ranking.
+
+**In context.** A case's worth may depend on the kind of scene: a play proven in midfield can
+fail on a wing. A preference with ``in_context`` holds worths per scene context as well (context
+-> case id -> worth), and a retrieval that names the query's context reads a case's worth there
+first. A case without a worth in that context is worth its overall worth, or, when ``local``,
+``default``: what it earned in other scenes does not carry over.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Optional
 
 from qcbr.errors import QcbrError
@@ -39,6 +45,8 @@ class Preference:
     default: float
     depth: int
     margin: Optional[int] = None
+    in_context: Mapping[str, Mapping[str, float]] = field(default_factory=dict)
+    local: bool = False
 
     def __post_init__(self) -> None:
         if not (isinstance(self.depth, int) and self.depth >= 1):
@@ -46,18 +54,26 @@ class Preference:
         if self.margin is not None and not (isinstance(self.margin, int) and self.margin >= 0):
             raise QcbrError(f"preference margin must be an integer >= 0 or None, got {self.margin!r}")
 
-    def pick(self, ids: Sequence[str], dists: Optional[Sequence[int]] = None) -> int:
+    def pick(self, ids: Sequence[str], dists: Optional[Sequence[int]] = None,
+             context: Optional[str] = None) -> int:
         """The position, among the first :attr:`depth` of ``ids`` (a ranking, best first), of
         the worthiest case; the first of equals. ``dists`` are the cases' distances (DistQ), read
-        under a :attr:`margin`. ``ids`` must not be empty."""
-        worth, default = self.worth, self.default
+        under a :attr:`margin`; ``context`` the query's scene context (see the module
+        docstring). ``ids`` must not be empty."""
+        here = self.in_context.get(context, {}) if context is not None else None
+        overall = {} if here is not None and self.local else self.worth
+
+        def worth(case_id: str) -> float:
+            w = None if here is None else here.get(case_id)
+            return overall.get(case_id, self.default) if w is None else w
+
         n = min(self.depth, len(ids))
         near = None if self.margin is None or dists is None else min(dists[:n]) + self.margin
-        best, best_worth = 0, worth.get(ids[0], default)
+        best, best_worth = 0, worth(ids[0])
         for i in range(1, n):
             if near is not None and dists[i] > near:
                 continue
-            w = worth.get(ids[i], default)
+            w = worth(ids[i])
             if w > best_worth:
                 best, best_worth = i, w
         return best

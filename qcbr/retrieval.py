@@ -171,7 +171,7 @@ class Retriever:
         self.matching = check_matching(matching)
         self.top = check_top(top)
         self.memo = check_memo(memo)
-        self._memo: dict[Problem, Retrieval] = {}
+        self._memo: dict[Problem | tuple[Problem, str], Retrieval] = {}
         self.blocks = pack(casebase)
         self.prefer = None
 
@@ -201,19 +201,22 @@ class Retriever:
         """Bytes of the packed arrays that queries read."""
         return sum(b.nbytes for b in self._blocks.values())
 
-    def retrieve(self, problem: Problem) -> Retrieval:
-        """Retrieve the case for ``problem`` by Algorithm 1 (see the module docstring)."""
+    def retrieve(self, problem: Problem, context: Optional[str] = None) -> Retrieval:
+        """Retrieve the case for ``problem`` by Algorithm 1 (see the module docstring); ``context``
+        names the scene's kind for a :attr:`prefer` that weighs worth in context, and is
+        otherwise unused."""
         if not self.memo:
-            return self._retrieve(problem)
-        found = self._memo.get(problem)
+            return self._retrieve(problem, context)
+        key = problem if context is None else (problem, context)
+        found = self._memo.get(key)
         if found is None:
-            found = self._retrieve(problem)
+            found = self._retrieve(problem, context)
             if len(self._memo) >= self.memo:
                 del self._memo[next(iter(self._memo))]  # the problem remembered longest ago
-            self._memo[problem] = found
+            self._memo[key] = found
         return found
 
-    def _retrieve(self, problem: Problem) -> Retrieval:
+    def _retrieve(self, problem: Problem, context: Optional[str]) -> Retrieval:
         block = self._blocks.get(problem.layout)
         if block is None:
             return fallback(problem)
@@ -235,7 +238,7 @@ class Retriever:
             return fallback(problem)
         cases = self.casebase.cases
         if prefer is not None:
-            k = prefer.pick([cases[i].id for _, i, _ in ranked], [d for d, _, _ in ranked])
+            k = prefer.pick([cases[i].id for _, i, _ in ranked], [d for d, _, _ in ranked], context)
             ranked = [ranked[k], *ranked[:k], *ranked[k + 1:]]
         chosen = cases[ranked[0][1]]
         s = score(problem, chosen.problem, self.matching)

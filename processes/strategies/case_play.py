@@ -31,6 +31,7 @@ import msgspec
 from cross.messages import Action, Assignment, Intent, PassAction, RetrievalRecord, WaitAction, WalkToAction
 from processes.strategies.playbook import play_of
 from processes.strategies.reactive import Reactive
+from processes.strategies.scene_context import scene_context
 from processes.strategies.situation import Situation, intent, search
 from processes.strategies.team_play import BALL_ACTIONS, next_action, opponents_seen
 
@@ -79,6 +80,12 @@ class CasePlayer(ABC):
     @abstractmethod
     def retrieve(self, s: Situation, ball: tuple[float, float]) -> tuple[Play, RetrievalRecord]:
         """Retrieve and reuse a case for the coordinator's situation ``s`` (ball in its frame)."""
+
+    def context(self, s: Situation) -> str | None:
+        """The scene context of ``s`` when the retriever weighs worth in context, else None (then
+        it is not computed)."""
+        prefer = self.retriever.prefer
+        return scene_context(s) if prefer is not None and (prefer.in_context or prefer.local) else None
 
     def reset(self) -> None:
         self.play: Play | None = None
@@ -183,8 +190,9 @@ def fallback_play(s: Situation, case: str, robots: list[int]) -> Play:
     return Play(s.tick, case, [], waits, fallback=True)
 
 
-def timed(retrieve, query) -> tuple[object, float, float]:
-    """``(retrieve(query), wall µs, this thread's CPU µs)``: how a strategy times its retrieval."""
+def timed(retrieve, query, context: str | None = None) -> tuple[object, float, float]:
+    """``(retrieve(query, context), wall µs, this thread's CPU µs)``: how a strategy times its
+    retrieval."""
     wall, cpu = time.perf_counter_ns(), time.thread_time_ns()
-    found = retrieve(query)
+    found = retrieve(query, context)
     return found, (time.perf_counter_ns() - wall) / 1e3, (time.thread_time_ns() - cpu) / 1e3

@@ -62,7 +62,7 @@ class Metric(CasePlayer):
             teammates=tuple(frame.authored((m.x_m, m.y_m)) for m in mates),
             opponents=tuple(frame.authored(to_field(frame.pose, *o)) for o in opponents_seen(s)),
         )
-        found, wall_us, cpu_us = timed(self.retriever.retrieve, scene)
+        found, wall_us, cpu_us = timed(self.retriever.retrieve, scene, self.context(s))
         record = _explain(found, scene, [m.robot for m in mates], self.p.cost_threshold_m, wall_us, cpu_us)
         if found.fallback:
             return fallback_play(s, found.case.id, [m.robot for m in mates]), record

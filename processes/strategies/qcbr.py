@@ -83,7 +83,7 @@ class Qcbr(CasePlayer):
         mates = [(m, seen(p)) for m in s.teammates if not m.fallen and (p := teammate_seen(s, m)) is not None]
         problem = Problem(teammates=tuple(_label(p) for _, p in mates), ball=_label(seen(ball)),
                           opponents=tuple(_label(seen(o)) for o in opponents_seen(s)), goal=self._goal(s, seen))
-        found, wall_us, cpu_us = timed(self.retriever.retrieve, problem)
+        found, wall_us, cpu_us = timed(self.retriever.retrieve, problem, self.context(s))
         record = self._explain(found, problem, [m.robot for m, _ in mates], frame, wall_us, cpu_us)
         if found.fallback:
             return fallback_play(s, found.case_id, [m.robot for m, _ in mates]), record

@@ -224,10 +224,13 @@ class Learner:
         return scene_context(v.scene) if self.policy.context == "scene" else None
 
     def _teach(self) -> None:
-        """Give the strategy the usable cases and what they are worth; the same case base as
-        last time (a credit that leaves the order as it was) needs no new retriever."""
+        """Give the strategy the usable cases and what they are worth; the same cases in the same
+        order as last time (most credits leave the order as it was) need no new retriever, whose
+        packing costs tens of milliseconds in a base of thousands."""
         cases = usable(self.base, self.policy)
-        if cases is not self._taught:
+        taught = self._taught.cases
+        if cases is not self._taught and not (len(cases.cases) == len(taught)
+                                              and all(a is b for a, b in zip(cases.cases, taught))):
             self.strategy.use_casebase(cases)
             self._taught = cases
         self.strategy.retriever.prefer = preference(self.base, self.policy)

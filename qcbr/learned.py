@@ -184,8 +184,11 @@ def maintain(base: LearnedCaseBase, policy: LearningPolicy) -> LearnedCaseBase:
     and records; the step is unchanged, and ``forgotten`` and ``evicted`` count what went.
     Nothing to drop: the same base is returned."""
     cases = base.cases.cases
-    keep = [i for i, c in enumerate(cases)
-            if not failing(base.record(c.id).credit, policy.min_uses, policy.forget_below)]
+    # Only a case with a record can have failed: in a base of thousands the rest are not tested.
+    gone = {k for k, r in base.records.items() if failing(r.credit, policy.min_uses, policy.forget_below)}
+    if not gone and len(cases) <= policy.max_cases:
+        return base
+    keep = [i for i, c in enumerate(cases) if c.id not in gone]
     forgotten = len(cases) - len(keep)
     excess = len(keep) - policy.max_cases
     if excess > 0:
@@ -216,7 +219,12 @@ def usable(base: LearnedCaseBase, policy: LearningPolicy) -> CaseBase:
     cases = base.cases.cases
     if not policy.utility_order or not base.records:
         return base.cases
-    worth = [_worth(base.record(c.id).credit, policy.optimistic_ties) for c in cases]
+    # Only credited cases can differ from the uncredited ones' key: in a base of thousands the
+    # rest are not scored one by one.
+    worth = [_worth(AUTHORED.credit, policy.optimistic_ties)] * len(cases)
+    index = _index(base.cases)
+    for case_id, rec in base.records.items():
+        worth[index[case_id]] = _worth(rec.credit, policy.optimistic_ties)
     if all(a >= b for a, b in zip(worth, worth[1:])):
         return base.cases
     order = sorted(range(len(cases)), key=worth.__getitem__, reverse=True)

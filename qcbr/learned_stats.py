@@ -22,11 +22,13 @@ def quantiles(values: list[float]) -> dict[str, float]:
 
 
 def learning_summary(base: LearnedCaseBase) -> dict:
-    """``{"step", "plays", "credited", "forgotten", "evicted", "origins", "utility", "age",
-    "most_used", "most_failing"}``.
+    """``{"step", "plays", "credited", "forgotten", "evicted", "contexts", "origins", "utility",
+    "age", "most_used", "most_failing"}``.
 
     ``plays`` and ``credited`` are over the cases the base holds now; ``forgotten`` and
-    ``evicted`` count the cases maintenance deleted (failing; over the bound). ``origins`` counts every case (a case without a record is authored); ``utility`` and ``age``
+    ``evicted`` count the cases maintenance deleted (failing; over the bound); ``contexts`` how
+    many scene contexts hold credit (credit in context, docs/learning.md §3; each row names how
+    many of them its case was played in). ``origins`` counts every case (a case without a record is authored); ``utility`` and ``age``
     are quantiles over every case. ``most_used`` are the :data:`SHOWN_CASES` cases with the most
     plays (ties in case-base order); ``most_failing`` those with a failed play, the lowest Wilson
     upper bound of the success rate first (the surest failures), then the most plays.
@@ -42,6 +44,7 @@ def learning_summary(base: LearnedCaseBase) -> dict:
         "credited": len(used),
         "forgotten": base.forgotten,
         "evicted": base.evicted,
+        "contexts": len({held.context for rec in records for held in rec.contexts}),
         "origins": {o: sum(rec.origin == o for rec in records) for o in ORIGINS},
         "utility": quantiles([r["utility"] for r in rows]),
         "age": quantiles([float(r["age"]) for r in rows]),
@@ -52,6 +55,6 @@ def learning_summary(base: LearnedCaseBase) -> dict:
 
 def _row(case_id: str, rec, age: int) -> dict:
     c = rec.credit
-    return {"id": case_id, "origin": rec.origin, "age": age, "uses": c.uses,
+    return {"id": case_id, "origin": rec.origin, "age": age, "uses": c.uses, "contexts": len(rec.contexts),
             "utility": utility(c), "upper": wilson(c.successes, c.uses)[1],
             **{name: getattr(c, name) for name in OUTCOMES}}

@@ -109,12 +109,15 @@ def _learning_lines(summary: dict) -> list[str]:
     def case(r: dict) -> str:
         counts = ", ".join(f"{k} {r[k]}" for k in ("goal", "shot", "lost", "out", "blocked", "timeout")
                            if r[k])
-        return f"  {r['id']} ({r['origin']}, age {r['age']}): {r['uses']} uses ({counts}), utility {r['utility']:.3f}"
+        where = f" in {r['contexts']} contexts" if r["contexts"] else ""
+        return (f"  {r['id']} ({r['origin']}, age {r['age']}): {r['uses']} uses ({counts}){where}, "
+                f"utility {r['utility']:.3f}")
 
     s = summary
     return [
         f"learning: step {s['step']}, {s['plays']} plays credited to {s['credited']} cases; "
-        f"{s['forgotten']} cases forgotten, {s['evicted']} evicted by the bound",
+        f"{s['forgotten']} cases forgotten, {s['evicted']} evicted by the bound"
+        + (f"; credit in {s['contexts']} scene contexts" if s["contexts"] else ""),
         "origins: " + ", ".join(f"{k}: {n}" for k, n in s["origins"].items()),
         "utility (Wilson lower bound): " + q(s["utility"], 3),
         "age (learning steps): " + q(s["age"], 0),

@@ -86,3 +86,16 @@ def test_a_bad_record_is_one_line_and_exit_code_2(tmp_path):
     run = qcbr("casebase", "stats", path)
     assert run.returncode == 2 and run.stdout == ""
     assert run.stderr == f"qcbr casebase: error: {path}: records['nobody']: no case has this id\n"
+
+
+def test_stats_count_the_scene_contexts_of_credit_in_context(tmp_path):
+    lb = learned(generate_casebase(3, np.random.default_rng(4)))
+    for context in ("ball f,c goal f,ft mates rf,m", "ball rf,c goal rf,ft mates l,m", None):
+        lb = credit(lb, "g1", "goal", context)
+    lb = credit(lb, "g2", "lost", "ball f,c goal f,ft mates rf,m")
+    path = tmp_path / "ctx.json"
+    save_learned(lb, str(path))
+    out = json.loads(qcbr("casebase", "stats", str(path), "--json").stdout)["learning"]
+    assert out["contexts"] == 2 and [(r["id"], r["contexts"]) for r in out["most_used"]] == [("g1", 2), ("g2", 1)]
+    human = qcbr("casebase", "stats", str(path)).stdout
+    assert "; credit in 2 scene contexts" in human and "  g1 (authored, age 4): 3 uses (goal 3) in 2 contexts," in human

@@ -134,10 +134,10 @@ class Decision:
         self.election = Election(self.p.hysteresis_m) if strategy in TEAM_STRATEGIES else None
         self.reset()
 
-    def reset(self) -> None:
+    def reset(self, referee: Referee | None = None) -> None:
         self.strategy.reset()
         if self.learner is not None:
-            self.learner.reset()
+            self.learner.reset(referee)
         if self.election is not None:
             self.election.reset()
         self.board.latest.clear()
@@ -250,7 +250,7 @@ def make_role(ctx: RoleContext) -> Role:
     }
     outputs = {"intent": Output(mine("decision", "intent"), Intent)}
     reads = _wire_sharing(ctx, wiring.learning, inputs, outputs)
-    return Role(name="decision", step=step, reads=reads, reset=lambda referee: decision.reset(),
+    return Role(name="decision", step=step, reads=reads, reset=decision.reset,
                 inputs=inputs, outputs=outputs, trigger=OnTick("pose"))
 
 

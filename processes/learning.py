@@ -8,8 +8,8 @@ strategy's shipped base, every case authored. After each decision the
 :class:`Learner`
 
 - **revises**: credits an adopted case with its outcome (:func:`qcbr.learned.credit`);
-- **retains**: a reactive play that scored becomes a case (:mod:`retained_case`), merged into a
-  near-duplicate or added (:func:`qcbr.learned.retain`), and credited with its goal; an added
+- **retains**: a reactive play, or a seeded variation of it (:mod:`exploration`), that scored
+  becomes a case (:mod:`retained_case`), merged into a near-duplicate or added (:func:`qcbr.learned.retain`), and credited with its goal; an added
   case brings its mirror image (``~mirror``, uncredited), as every authored case does;
 - then maintains the base (:func:`qcbr.learned.maintain`), saves it atomically, and gives the
   strategy the usable cases (:func:`qcbr.learned.usable`) to retrieve from, and, with
@@ -32,6 +32,7 @@ import msgspec
 
 from cross.config import ConfigError
 from processes.case_sharing import CaseShare, Outbox, ShareParams, refusal, retained_prefix
+from processes.strategies.exploration import EXPLORE_PREFIX, Explorer, ExploreParams
 from processes.strategies.play_judge import JudgeParams, PlayJudge, Verdict
 from processes.strategies.retained_case import retained_case
 from processes.strategies.scene_context import scene_context
@@ -56,6 +57,7 @@ class LearningParams(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     policy: dict[str, Any] = {}
     judge: dict[str, Any] = {}
     share: Optional[dict[str, Any]] = None  # absent: learn alone (processes/case_sharing.py)
+    explore: dict[str, Any] = {}  # processes/strategies/exploration.py; rate 0: no exploration
     # Play from the file's cases and utilities, and change nothing (no credit, retain, save or
     # share): how a snapshot is evaluated on held-out seeds (experiment/learn.py).
     frozen: bool = False
@@ -67,13 +69,16 @@ class LearningParams(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
         existing = next((p for p in (place, *place.parents) if p.exists()), Path("."))
         if not existing.is_dir() or not os.access(existing, os.W_OK | os.X_OK):
             raise ValueError(f"folder {self.folder!r}: {existing} is not a folder this process can write in")
-        self.learning_policy(), self.judge_params(), self.share_params()
+        self.learning_policy(), self.judge_params(), self.share_params(), self.explore_params()
 
     def learning_policy(self) -> LearningPolicy:
         return _convert(self.policy, LearningPolicy, "policy")
 
     def judge_params(self) -> JudgeParams:
         return _convert(self.judge, JudgeParams, "judge")
+
+    def explore_params(self) -> ExploreParams:
+        return _convert(self.explore, ExploreParams, "explore")
 
     def share_params(self) -> ShareParams | None:
         return None if self.share is None else _convert(self.share, ShareParams, "share")
@@ -123,6 +128,9 @@ class Learner:
         self.frame = getattr(strategy.p, "frame", "field")  # the labels of the strategy's base
         self.judge = PlayJudge(robot, strategy.p.commit_max_s, strategy.p.period_s, params.judge_params())
         self.counts = Counts()
+        explore = params.explore_params()
+        if not self.frozen and explore.rate > 0.0:
+            strategy.explorer = Explorer(explore, team, robot)
         if not self.frozen:
             self.path.parent.mkdir(parents=True, exist_ok=True)
         try:
@@ -132,9 +140,12 @@ class Learner:
         self._taught: CaseBase = strategy.retriever.casebase  # a missing file: the very retriever it has
         self._teach()
 
-    def reset(self) -> None:
-        """A new trial: the plays under way are dropped unjudged."""
+    def reset(self, referee=None) -> None:
+        """A new trial (announced by ``referee``): the plays under way are dropped unjudged, and
+        exploration draws afresh from the trial's seed."""
         self.judge.reset()
+        if self.strategy.explorer is not None and referee is not None:
+            self.strategy.explorer.reset(referee.seed, referee.trial)
 
     def observe(self, s, chosen, referee) -> list[Verdict]:
         """Judge the decision just made, learn from the plays that ended; those plays."""
@@ -149,7 +160,10 @@ class Learner:
         """Revise and retain from ``verdicts``, then maintain, save and teach the strategy."""
         base = self.base
         for v in verdicts:
-            if not v.fallback:
+            if v.case.startswith(EXPLORE_PREFIX):
+                if v.outcome == "goal":
+                    base = self._retain(base, v)
+            elif not v.fallback:
                 before, context = base.step, self._context(v)
                 base = credit(base, v.case, v.outcome, context)
                 self.counts.credited += base.step > before
@@ -200,7 +214,12 @@ class Learner:
         _log.info("%s: step %d, %d cases (%s)", self.path, kept.step, len(kept.cases), self.counts)
 
     def _retain(self, base: LearnedCaseBase, v: Verdict) -> LearnedCaseBase:
-        case = retained_case(f"{retained_prefix(self.team, self.robot)}{base.step}", v.scene, v.record, self.frame)
+        case_id = f"{retained_prefix(self.team, self.robot)}{base.step}"
+        if v.case.startswith(EXPLORE_PREFIX):  # the variation as the strategy made and played it
+            played = self.strategy.explorer.cases.get(v.case)
+            case = None if played is None else msgspec.structs.replace(played, id=case_id)
+        else:
+            case = retained_case(case_id, v.scene, v.record, self.frame)
         if case is None:
             return base
         size = len(base.cases)

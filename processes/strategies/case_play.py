@@ -29,11 +29,12 @@ from dataclasses import dataclass, field
 import msgspec
 
 from cross.messages import Action, Assignment, Intent, PassAction, RetrievalRecord, WaitAction, WalkToAction
-from processes.strategies.playbook import play_of
+from processes.strategies.playbook import cases_of, play_of
 from processes.strategies.reactive import Reactive
 from processes.strategies.scene_context import scene_context
 from processes.strategies.situation import Situation, intent, search
 from processes.strategies.team_play import BALL_ACTIONS, next_action, opponents_seen
+from qcbr.cases import CaseBase
 
 
 class CasePlayParams(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
@@ -74,6 +75,7 @@ class CasePlayer(ABC):
     def __init__(self, params: CasePlayParams) -> None:
         self.p = params
         self.reactive = Reactive()
+        self.explorer = None  # a learning robot's Explorer (exploration.py), or none
         self.every_ticks = max(1, round(params.retrieve_every_s / params.period_s))
         self.reset()
 
@@ -81,11 +83,35 @@ class CasePlayer(ABC):
     def retrieve(self, s: Situation, ball: tuple[float, float]) -> tuple[Play, RetrievalRecord]:
         """Retrieve and reuse a case for the coordinator's situation ``s`` (ball in its frame)."""
 
+    def _retrieve(self, s: Situation, ball: tuple[float, float]) -> tuple[Play, RetrievalRecord]:
+        """:meth:`retrieve`, or, where it gives the reactive play and the explorer draws a
+        variation, that variation played as a case (:mod:`exploration`)."""
+        play, record = self.retrieve(s, ball)
+        variation = None if not play.fallback or self.explorer is None else self.explorer.vary(s)
+        if variation is None:
+            return play, record
+        case = cases_of(variation, getattr(self.p, "frame", "body"), getattr(self.p, "anchor", "coordinator"))[0]
+        kept = self.retriever
+        self.use_casebase(CaseBase(cases=(case,)))
+        try:
+            varied, why = self.retrieve(s, ball)
+        finally:
+            self.retriever = kept
+        if varied.fallback:  # the method's own conditions rule the variation out
+            return play, record
+        self.explorer.cases[case.id] = case
+        why.reason = f"exploring: {why.reason}" if why.reason else "exploring"
+        return varied, why
+
     def context(self, s: Situation) -> str | None:
         """The scene context of ``s`` when the retriever weighs worth in context, else None (then
         it is not computed)."""
         prefer = self.retriever.prefer
         return scene_context(s) if prefer is not None and (prefer.in_context or prefer.local) else None
+
+    @abstractmethod
+    def use_casebase(self, base: CaseBase) -> None:
+        """Retrieve from ``base`` from now on."""
 
     def reset(self) -> None:
         self.play: Play | None = None
@@ -117,11 +143,11 @@ class CasePlayer(ABC):
             # A failed case is replaced at once; the reactive play, every retrieve_every_s.
             due = self.play is None or not self.play.fallback or s.tick - self.retrieved_tick >= self.every_ticks
             if not held and due:
-                self.play, record = self.retrieve(s, ball)
+                self.play, record = self._retrieve(s, ball)
                 self.retrieved_tick = s.tick
                 record.adopted = True
         elif self.play is None or s.tick - self.retrieved_tick >= self.every_ticks:
-            found, record = self.retrieve(s, ball)
+            found, record = self._retrieve(s, ball)
             self.retrieved_tick = s.tick
             if not (_same_play(self.play, found) or self._play_goes_on(s)):
                 found.ball_field = s.ball_field()

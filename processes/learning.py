@@ -9,8 +9,9 @@ strategy's shipped base, every case authored. After each decision the
 
 - **revises**: credits an adopted case with its outcome (:func:`qcbr.learned.credit`);
 - **retains**: a reactive play, or a seeded variation of it (:mod:`exploration`), that scored
-  becomes a case (:mod:`retained_case`), merged into a near-duplicate or added (:func:`qcbr.learned.retain`), and credited with its goal; an added
-  case brings its mirror image (``~mirror``, uncredited), as every authored case does;
+  becomes a case (:mod:`retained_case`), merged into a near-duplicate or added
+  (:func:`qcbr.learned.retain`), and credited with its goal; an added case brings its mirror
+  image (``~mirror``, uncredited), as every authored case does;
 - then maintains the base (:func:`qcbr.learned.maintain`), saves it atomically, and gives the
   strategy the usable cases (:func:`qcbr.learned.usable`) to retrieve from, and, with
   ``rank_by_worth``, what they are worth (:func:`qcbr.learned.preference`).

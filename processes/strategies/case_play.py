@@ -84,10 +84,12 @@ class CasePlayer(ABC):
         """Retrieve and reuse a case for the coordinator's situation ``s`` (ball in its frame)."""
 
     def _retrieve(self, s: Situation, ball: tuple[float, float]) -> tuple[Play, RetrievalRecord]:
-        """:meth:`retrieve`, or, where it gives the reactive play and the explorer draws a
-        variation, that variation played as a case (:mod:`exploration`)."""
+        """:meth:`retrieve`, or, where it gives a play that passes to no one (the reactive play,
+        or a case of it such as a retained reactive play) and the explorer draws a variation,
+        that variation played as a case (:mod:`exploration`)."""
         play, record = self.retrieve(s, ball)
-        variation = None if not play.fallback or self.explorer is None else self.explorer.vary(s)
+        passes = any(isinstance(a, PassAction) for a in play.coordinator_actions)
+        variation = None if passes or self.explorer is None else self.explorer.vary(s)
         if variation is None:
             return play, record
         case = cases_of(variation, getattr(self.p, "frame", "body"), getattr(self.p, "anchor", "coordinator"))[0]

@@ -1,9 +1,11 @@
 """Exploration (docs/learning-in-play.md, "Exploration"): a seeded variation of the reactive play,
 so that a robot can learn plays its case base does not hold, even from an empty one.
 
-With ``learning.explore.rate`` above 0, whenever the coordinator finds no applicable case and
-would play the reactive play, it instead plays, with that probability, a *variation*: a pass to
-a teammate, who runs to a point ahead of the ball and shoots. The point is drawn ``ahead_m``
+With ``learning.explore.rate`` above 0, whenever the coordinator would play a play that passes
+to no one (the reactive play, when no case applies, or a case of it: a retained reactive play, a
+shot), it instead plays, with that probability, a *variation*: a pass to a teammate, who runs to
+a point ahead of the ball and shoots. A retained reactive play would otherwise stop the
+exploring: a qualitative method retrieves it almost everywhere. The point is drawn ``ahead_m``
 beyond the ball towards the opponent goal and up to ``across_m`` to either side, inside the
 field. The variation is written as an authored situation is (:class:`playbook.Situation`, blue
 attacking +x), made into a case of the strategy's own form, and played through the strategy's

@@ -15,7 +15,7 @@ from processes.strategies.playbook import SITUATIONS
 from processes.strategies.qcbr import Qcbr, QcbrParams
 from processes.field import HALF_LENGTH_M, HALF_WIDTH_M
 from qcbr.casebase_io import load_learned
-from qcbr.cases import Kick, Pass, WalkTo
+from qcbr.cases import CaseBase, Kick, Pass, WalkTo
 from role_scenes import coordinator_view, view
 
 EMPTY = str(SITUATIONS.parent / "no-situations.toml")
@@ -145,3 +145,18 @@ def test_exploring_trials_replay_exactly_from_an_empty_base(tmp_path):
         runs.append((intents, files))
     assert any(reason.startswith("exploring") for *_, reason in runs[0][0]), "no variation was played"
     assert runs[0] == runs[1]
+
+
+def test_a_case_that_passes_to_no_one_is_varied_and_a_pass_is_not(tmp_path):
+    from processes.strategies.playbook import casebase
+
+    scene, _ = coordinator_view("kickoff-pass-right")
+    shots = CaseBase(cases=tuple(c for c in casebase(SITUATIONS, "attack", "ball").cases if c.id.startswith("open-shot")))
+    passes = CaseBase(cases=tuple(c for c in casebase(SITUATIONS, "attack", "ball").cases if c.id.startswith("kickoff-pass-right")))
+    for base, varied in ((shots, True), (passes, False)):
+        player = Qcbr(QcbrParams(threshold=0.0))
+        player.use_casebase(base)
+        player.explorer = Explorer(ALWAYS, "blue", 1)
+        chosen = player.decide(scene)
+        assert not chosen.retrieval.fallback
+        assert chosen.retrieval.reason.startswith("exploring") == varied

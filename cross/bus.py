@@ -83,8 +83,14 @@ class Publisher:
 class Bus:
     """Every publisher and subscriber of one process, on one session (or none)."""
 
-    def __init__(self, session: zenoh.Session | None, mode: Literal["lockstep", "realtime"] = "lockstep") -> None:
+    def __init__(self, session: zenoh.Session | None, mode: Literal["lockstep", "realtime"] = "lockstep",
+                 express: bool = True) -> None:
         self.session, self.mode = session, mode
+        self.express = express
+        """Whether publishers send each message at once by default (zenoh's ``express``), or let
+        zenoh batch what a tick puts: a process that hosts every role of a launch sends only
+        observers' copies, off the lockstep path, and batching them costs fewer writes and
+        wake-ups in every process they pass through."""
         self.inbox: queue.SimpleQueue = queue.SimpleQueue()
         self._subscriptions: list[Subscription] = []
         self._publishers: list[Publisher] = []
@@ -112,10 +118,11 @@ class Bus:
                 self.session.declare_subscriber(key, on_sample, allowed_origin=zenoh.Locality.REMOTE))
 
     def publisher(self, key: str, kind: type[Message], lossless: bool | None = None,
-                  express: bool = True) -> Publisher:
+                  express: bool | None = None) -> Publisher:
         """A publisher on the concrete ``key``; ``lossless`` defaults to the run mode's choice
-        (lockstep: block under congestion; realtime: drop)."""
+        (lockstep: block under congestion; realtime: drop), ``express`` to the bus's."""
         lossless = self.mode == "lockstep" if lossless is None else lossless
+        express = self.express if express is None else express
         publisher = Publisher(self, key, kind, lossless, express)
         publisher.local = [s for s in self._subscriptions if s.matches(key)]
         self._publishers.append(publisher)

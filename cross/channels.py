@@ -55,6 +55,7 @@ class Synchronised:
         self.lag = lag
         # per publisher, tick -> message in the order pushed (a dict keeps it), oldest first
         self._history: dict[str, dict[int, Message]] = {key: {} for key in publishers}
+        self._histories = list(self._history.values())  # the same dicts, in publisher order
         self._newest: dict[str, Message] = {}
 
     @property
@@ -85,9 +86,10 @@ class Synchronised:
         wanted = tick - self.lag
         if wanted < 0:
             return True
-        span = range(wanted, tick + 2)  # lag + 2 lookups, however long the history
-        for history in self._history.values():
-            for t in span:
+        for history in self._histories:
+            if wanted in history:  # the usual case: one lookup
+                continue
+            for t in range(wanted + 1, tick + 2):  # at most lag + 1 more, however long the history
                 if t in history:
                     break
             else:
@@ -101,6 +103,24 @@ class Synchronised:
             return dict(self._newest)
         wanted = tick - self.lag
         return {key: history[wanted] for key, history in self._history.items() if wanted in history}
+
+    def arrived(self, tick: int) -> list[Message]:
+        """``list(value(tick).values())``, without the dict: the messages in publisher order."""
+        if tick < 0:
+            return list(self._newest.values())
+        wanted = tick - self.lag
+        return [history[wanted] for history in self._histories if wanted in history]
+
+    def first(self, tick: int) -> Message | None:
+        """``next(iter(value(tick).values()), None)``, without the dict: the first publisher's."""
+        if tick < 0:
+            return next(iter(self._newest.values()), None)
+        wanted = tick - self.lag
+        for history in self._histories:
+            message = history.get(wanted)
+            if message is not None:
+                return message
+        return None
 
     def missing(self, tick: int) -> list[str]:
         """The publishers without the message the step for ``tick`` needs."""

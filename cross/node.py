@@ -54,8 +54,10 @@ class _Node:
         self.decoder = decoder_for(role.name)
         self.channels = {name: _channel(spec) for name, spec in specs.items()}
         self._synchronised = [(name, c) for name, c in self.channels.items() if isinstance(c, Synchronised)]
-        self._several = {name for name, spec in specs.items() if spec.kind == "sync" and spec.publishers}
+        several = {name for name, spec in specs.items() if spec.kind == "sync" and spec.publishers}
         self._trigger_input = role.trigger.input if isinstance(role.trigger, OnTick) else None
+        self._readers = [(name, _reader(name, channel, name == self._trigger_input, name in several), channel)
+                         for name, channel in self.channels.items()]
         coalesce = ctx.mode == "realtime" and self._trigger_input is not None \
             and specs[self._trigger_input].kind == "latest"
         self.pending: deque[tuple[int, Message, float]] = deque(
@@ -82,15 +84,18 @@ class _Node:
         channel = self.channels[name]
         trigger = name == self._trigger_input
 
+        clock, fresh, push, received = self.clock, self._fresh, channel.push, self.received
+
         def receive(key: str, msg: Message, now: float) -> None:
-            if 0 <= self.clock.tick < msg.tick - FUTURE_TICKS or not self._fresh(key, msg.tick, now, trigger):
+            tick = msg.tick
+            if 0 <= clock.tick < tick - FUTURE_TICKS or not fresh(key, tick, now, trigger):
                 self.refused += 1
                 return
             self.inputs += 1
-            channel.push(key, msg)
+            push(key, msg)
             if trigger:
-                self.pending.append((msg.tick, msg, now))
-            self.received.add(self)
+                self.pending.append((tick, msg, now))
+            received.add(self)
 
         return receive
 
@@ -103,13 +108,18 @@ class _Node:
         flood of repeated ticks would force steps."""
         if tick < 0:
             return True
-        last = self._newest.get(key)
-        restarted = last is not None and (self.clock.tick < 0 or self.clock.restarts > last[2])
-        if last is None or tick > last[0] or (tick < last[0] and restarted):
-            self._newest[key] = (tick, now, self.clock.restarts)
+        newest, clock = self._newest, self.clock
+        last = newest.get(key)
+        if last is None or tick > last[0]:  # the usual case: the next tick
+            newest[key] = (tick, now, clock.restarts)
             return True
-        if tick == last[0] and (not trigger or now - last[1] >= DUPLICATE_GAP_S):
-            self._newest[key] = (tick, now, self.clock.restarts)
+        if tick < last[0]:
+            restarted = clock.tick < 0 or clock.restarts > last[2]
+            if restarted:
+                newest[key] = (tick, now, clock.restarts)
+            return restarted
+        if not trigger or now - last[1] >= DUPLICATE_GAP_S:
+            newest[key] = (tick, now, clock.restarts)
             return True
         return False
 
@@ -181,17 +191,19 @@ class _Node:
     def _values(self, tick: int, trigger_msg: Message | None) -> dict[str, Any]:
         """What the step sees of each input (the trial input only if the role reads it)."""
         values: dict[str, Any] = {}
-        for name, channel in self.channels.items():
-            if name == self._trigger_input:
-                values[name] = [trigger_msg] if isinstance(channel, Fifo) else trigger_msg
-            elif isinstance(channel, Synchronised):
-                arrived = channel.value(tick)
-                values[name] = list(arrived.values()) if name in self._several else \
-                    next(iter(arrived.values()), None)
-            elif isinstance(channel, Fifo):
-                values[name] = channel.drain()
-            else:
+        for name, how, channel in self._readers:
+            if how == _SYNC_ONE:
+                values[name] = channel.first(tick)
+            elif how == _LATEST:
                 values[name] = channel.value
+            elif how == _TRIGGER:
+                values[name] = trigger_msg
+            elif how == _SYNC_SEVERAL:
+                values[name] = channel.arrived(tick)
+            elif how == _FIFO:
+                values[name] = channel.drain()
+            else:  # a fifo trigger
+                values[name] = [trigger_msg]
         return values
 
     def _follow_trial(self, tick: int, values: dict[str, Any]) -> bool:
@@ -218,6 +230,21 @@ class _Node:
             steps=self.steps, step_us_p50=statistics.median(self.step_us) if self.step_us else 0.0,
             step_us_max=self.step_us_max, sync_timeouts=self.sync_timeouts,
         ))
+
+
+# How the step reads an input (:meth:`_Node._values`)
+_TRIGGER, _TRIGGER_FIFO, _SYNC_ONE, _SYNC_SEVERAL, _FIFO, _LATEST = range(6)
+
+
+def _reader(name: str, channel: LatestValue | Fifo | Synchronised, trigger: bool, several: bool) -> int:
+    """What the step sees of an input: the trigger's message (in a list for a fifo), a
+    synchronised input's message (of its first publisher that has it) or the list of those that
+    arrived (with several publishers), a fifo's drained messages, or the newest value."""
+    if trigger:
+        return _TRIGGER_FIFO if isinstance(channel, Fifo) else _TRIGGER
+    if isinstance(channel, Synchronised):
+        return _SYNC_SEVERAL if several else _SYNC_ONE
+    return _FIFO if isinstance(channel, Fifo) else _LATEST
 
 
 def _of_trial(value: Any, first_tick: int) -> Any:

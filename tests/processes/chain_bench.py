@@ -12,6 +12,11 @@ layout, can go faster on this machine. The best of ``--repeat`` plays (default 3
 every play's total beside it, because the machine is shared. ``--param`` gives every robot's
 roles a parameter (a TOML value), as a compose file's ``[params]`` would, e.g.
 ``--param adaptive=true`` for localization's KLD-sampling.
+
+``--steady`` leaves out the heartbeats, whose number follows the wall clock (one per role every
+0.25 s), so that what the play executes depends on its inputs alone: the instruction count of
+``PYTHONHASHSEED=0 valgrind --tool=callgrind .venv/bin/python tests/processes/chain_bench.py
+--repeat 1 --steady`` compares two trees however loaded the machine is.
 """
 
 from __future__ import annotations
@@ -20,6 +25,7 @@ import argparse
 import collections
 import dataclasses
 import json
+import math
 import os
 import sys
 import time
@@ -65,11 +71,23 @@ def play_once(params: dict) -> tuple[int, float, dict[str, float], str]:
         return len(observations) - 1, wall, dict(totals), trial.outcome.kind if trial.outcome else "none"
 
 
+def _without_heartbeats() -> None:
+    """The shell's and the simulator's heartbeats once at the start, then never."""
+    import cross.node
+    import sim_bridge.transport
+
+    cross.node.NodeLoop.__init__.__defaults__ = (math.inf,)
+    sim_bridge.transport.HEARTBEAT_PERIOD_S = math.inf
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--repeat", type=int, default=3, help="plays; the fastest is reported (default 3)")
     parser.add_argument("--param", action="append", default=[], help="KEY=VALUE for every role, repeatable")
+    parser.add_argument("--steady", action="store_true", help="no heartbeats (for instruction counts)")
     args = parser.parse_args()
+    if args.steady:
+        _without_heartbeats()
     params = {key: toml_value(value) for key, _, value in (item.partition("=") for item in args.param)}
     if args.repeat < 1:
         print("error: --repeat: expected at least 1", file=sys.stderr)

@@ -56,7 +56,7 @@ class _Node:
         self._synchronised = [(name, c) for name, c in self.channels.items() if isinstance(c, Synchronised)]
         several = {name for name, spec in specs.items() if spec.kind == "sync" and spec.publishers}
         self._trigger_input = role.trigger.input if isinstance(role.trigger, OnTick) else None
-        self._readers = [(name, _reader(name, channel, name == self._trigger_input, name in several), channel)
+        self._readers = [(name, _reader(channel, name == self._trigger_input, name in several), channel)
                          for name, channel in self.channels.items()]
         coalesce = ctx.mode == "realtime" and self._trigger_input is not None \
             and specs[self._trigger_input].kind == "latest"
@@ -236,7 +236,7 @@ class _Node:
 _TRIGGER, _TRIGGER_FIFO, _SYNC_ONE, _SYNC_SEVERAL, _FIFO, _LATEST = range(6)
 
 
-def _reader(name: str, channel: LatestValue | Fifo | Synchronised, trigger: bool, several: bool) -> int:
+def _reader(channel: LatestValue | Fifo | Synchronised, trigger: bool, several: bool) -> int:
     """What the step sees of an input: the trigger's message (in a list for a fifo), a
     synchronised input's message (of its first publisher that has it) or the list of those that
     arrived (with several publishers), a fifo's drained messages, or the newest value."""

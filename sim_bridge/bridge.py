@@ -56,8 +56,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         roles = build(units)
         shutdown = Shutdown().install()
         with open_session(cfg) as session:
-            # Hosting the roles, nothing of the lockstep chain crosses the wire: what goes out
-            # is observers' copies, which zenoh may batch (cross.bus.Bus.express).
+            # Hosting the roles (a single-process launch gives it every one), nothing of the
+            # lockstep chain crosses the wire: what goes out is observers' copies, which zenoh
+            # may batch (cross.bus.Bus.express); a role left outside would only wait longer.
             loop = NodeLoop(Bus(session, options.settings.mode, express=not roles), roles)
             bridge = Bridge(loop, robots, options.settings.mode)
             shutdown.on_request(bridge.wake)

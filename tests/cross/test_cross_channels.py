@@ -71,6 +71,9 @@ def test_a_synchronised_input_keeps_per_publisher_histories_as_the_model_does(st
                 assert channel.ready(tick) == model.ready(tick)
                 assert channel.value(tick) == model.value(tick)
                 assert channel.missing(tick) == model.missing(tick)
+                # what the shell hands a step: every arrived message in publisher order, or the first
+                assert channel.arrived(tick) == list(model.value(tick).values())
+                assert channel.first(tick) == next(iter(model.value(tick).values()), None)
 
 
 def test_a_synchronised_input_waits_for_the_lagged_tick_of_every_publisher():

@@ -93,7 +93,7 @@ def _threads(pid: int) -> dict[int, tuple[str, float]]:
 
 def _started(run_folder: Path) -> int:
     """How many launches' bridges have answered their first tick (one ``sim.log`` each)."""
-    return sum(STARTED in log.read_text(errors="replace") for log in run_folder.glob("*/sim.log"))
+    return sum(log.read_text(errors="replace").count(STARTED) for log in run_folder.glob("*/sim.log"))
 
 
 class Ledger:
@@ -110,8 +110,9 @@ class Ledger:
     def poll(self, root: int, run_folder: Path) -> None:
         alive = _tree(root)
         for pid in alive:
-            if self.kinds.get(pid, "?") in ("?", "other"):
-                self.kinds[pid] = _kind(pid)
+            # read again at every poll: a child seen between fork and exec still has its parent's command line
+            kind = _kind(pid)
+            self.kinds[pid] = kind if kind != "?" else self.kinds.get(pid, "?")
             if self.kinds[pid] == "bridge" and pid not in self.bridges:
                 self.bridges.append(pid)
         playing = any(pid in alive for pid in self.bridges) and _started(run_folder) >= len(self.bridges)

@@ -120,7 +120,7 @@ def test_exploring_trials_replay_exactly_from_an_empty_base(tmp_path):
     import msgspec
     from cross.bus import decoder_for
     from cross.messages import Intent
-    from test_learning_decision import _empty_bases, play_trials
+    from learning_trials import empty_bases, play_trials
 
     def decided(i: Intent) -> tuple:
         """What an intent decides, without its wall-clock stamp and timings."""
@@ -132,7 +132,7 @@ def test_exploring_trials_replay_exactly_from_an_empty_base(tmp_path):
     for name in ("first", "again"):
         folder = tmp_path / name
         folder.mkdir()
-        _empty_bases(folder)
+        empty_bases(folder)
         intents: list[tuple] = []
 
         def listen(bus, intents=intents):

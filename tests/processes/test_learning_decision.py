@@ -4,7 +4,6 @@ single-process launch's wiring, :mod:`role_chain`), each robot's case base on di
 from __future__ import annotations
 
 import dataclasses
-import time
 
 import msgspec
 import pytest
@@ -12,7 +11,6 @@ import pytest
 from cross.bus import Bus, decoder_for
 from cross.config import ConfigError
 from cross.messages import Referee
-from cross.node import NodeLoop
 from cross.preflight import ParamsError
 from processes.case_sharing import CaseShare
 from processes.decision import Decision, DecisionParams, DecisionRoleParams
@@ -23,55 +21,10 @@ from processes.strategies.qcbr import Qcbr
 from qcbr.casebase_io import load_learned, save_learned
 from qcbr.cases import CaseBase
 from qcbr.learned import credit, learned
-from role_chain import _roles
+from learning_trials import empty_bases, play_trials
 from role_scenes import coordinator_view
-from sim_bridge.scenario import load_scenario
-from sim_bridge.trial import Trial
-from sim_bridge.transport import Bridge
-
-OPPONENTS = {"red/1": "goalie", "red/2": "defender"}
-MAX_TICKS = 2400
 
 SHIPPED_DATA = SITUATIONS.parent
-
-
-def _answer(loop: NodeLoop, bridge: Bridge, obs, trial: int) -> None:
-    bridge.publish(obs, trial)
-    for _ in range(1000):
-        if not bridge.commands.missing(obs.tick):
-            return
-        loop.turn(time.monotonic())
-    raise RuntimeError(f"tick {obs.tick}: no command from {bridge.commands.missing(obs.tick)}")
-
-
-def play_trials(scenario: str, seed: int, numbers: range, strategy: str, learning: dict | None,
-                listen=lambda bus: None, between=lambda number: None) -> int:
-    """Trials ``numbers`` played one after another by the same roles, as a launch plays them: blue
-    with ``strategy`` (and ``learning``), red as goalie and defender; the tick that ends a trial
-    is published and answered too, as the simulator's trial runner does; ``listen(bus)`` may
-    subscribe first, ``between(number)`` is called after each trial. Returns the ticks played."""
-    blue = {"blue/1": strategy, "blue/2": strategy}
-    extra = {} if learning is None else {"learning": learning}
-    loop = NodeLoop(Bus(None), _roles(blue, lambda n, r: r, extra) + _roles(OPPONENTS, lambda n, r: r, {}))
-    bridge = Bridge(loop, [*blue, *OPPONENTS], "lockstep")
-    listen(loop.bus)
-    tick = 0
-    for number in numbers:
-        with Trial(load_scenario(scenario), seed=seed, trial=number, first_tick=tick) as t:
-            obs = t.reset()
-            for _ in range(MAX_TICKS):
-                _answer(loop, bridge, obs, number)
-                if t.outcome is not None:
-                    break
-                obs = t.step(bridge.commands.take(), bridge.commands.heads)
-            tick = obs.tick + 1
-        between(number)
-    return tick
-
-
-def _empty_bases(folder) -> None:
-    for robot in (1, 2):
-        save_learned(learned(CaseBase(cases=())), str(casebase_path(str(folder), "blue", robot)))
 
 
 @pytest.mark.slow
@@ -79,7 +32,7 @@ def _empty_bases(folder) -> None:
 def test_a_reactive_goal_is_retained_and_played_again_after_a_restart(tmp_path, strategy) -> None:
     """From empty case bases every play is reactive; a goal leaves a retained case in the scorer's
     file, credited with it, and roles started afresh on those files retrieve that case."""
-    _empty_bases(tmp_path)
+    empty_bases(tmp_path)
     play_trials("midfield", 7, range(1), strategy, {"folder": str(tmp_path)})
     bases = [load_learned(str(casebase_path(str(tmp_path), "blue", r))) for r in (1, 2)]
     retained = {cid: rec for b in bases for cid, rec in b.records.items() if rec.origin == "retained"}
@@ -100,7 +53,7 @@ def test_a_reactive_goal_is_retained_and_played_again_after_a_restart(tmp_path, 
 def test_teammates_share_what_they_learn_within_their_budget(tmp_path) -> None:
     """With sharing on, the case one robot retains reaches its teammate's file too; each robot's
     share messages stay within ``bytes_per_s`` over the trials (measured on the bus)."""
-    _empty_bases(tmp_path)
+    empty_bases(tmp_path)
     sent: dict[int, int] = {1: 0, 2: 0}
 
     def listen(bus: Bus) -> None:
@@ -208,7 +161,7 @@ def test_a_frozen_learner_plays_from_its_file_and_changes_nothing(tmp_path) -> N
     taught, frozen = tmp_path / "taught", tmp_path / "frozen"
     for folder in (taught, frozen):
         folder.mkdir()
-        _empty_bases(folder)
+        empty_bases(folder)
     before = {r: casebase_path(str(frozen), "blue", r).read_bytes() for r in (1, 2)}
     play_trials("midfield", 7, range(1), "qcbr", {"folder": str(taught)})
     assert any(len(load_learned(str(casebase_path(str(taught), "blue", r))).cases) for r in (1, 2))

@@ -16,9 +16,10 @@ import json
 from collections.abc import Iterator
 from pathlib import Path
 
+import msgspec
 import zenoh
 
-from cross import links, security, tls
+from cross import link_gate, links, security, tls
 from cross.config import ConfigError, SessionConfig
 
 _KEEP_ALIVES_PER_LEASE = 4
@@ -85,12 +86,18 @@ def open_session(cfg: SessionConfig) -> Iterator[zenoh.Session]:
         # zenoh's own logging stays at errors unless RUST_LOG says otherwise.
         zenoh.init_log_from_env_or("error")
         _log_initialised = True
+    # a hub's UDP links to the team hub pass through gates that open with its TCP links (cross.link_gate)
+    gates = link_gate.Gates(cfg.connect)
     try:
-        session = zenoh.open(zenoh_config(cfg))
+        session = zenoh.open(zenoh_config(msgspec.structs.replace(cfg, connect=gates.endpoints)))
     except zenoh.ZError as exc:
+        gates.close()
         if cfg.mode == "client" and "Unable to connect" in str(exc):
             raise Unreachable(f"cannot connect to {', '.join(cfg.connect)}: nothing runs there, "
                               "or it refused this session's credentials") from None
         raise ConfigError(f"zenoh session (listen {cfg.listen}, connect {cfg.connect}): {exc}") from None
-    with session:
+    except BaseException:
+        gates.close()
+        raise
+    with session, gates.following(session):
         yield session

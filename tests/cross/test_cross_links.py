@@ -137,8 +137,9 @@ def test_best_effort_keys_take_the_udp_link_and_reliable_ones_keep_tcp_between_t
         with open_session(team) as hub, open_session(robot) as robot_hub, open_session(sender) as client:
             # a UDP handshake lost on the way is retried (zenoh does not repeat its datagrams)
             def to_team() -> list[str]:
+                # every link but the sender's (the UDP one goes through the hub's gate: cross.link_gate)
                 return sorted(str(link.dst).split("/")[0] for link in robot_hub.info.links()
-                              if f":{relay_port}" in str(link.dst))
+                              if f":{robot_port}" not in str(link.src))
 
             deadline = time.monotonic() + 30
             while time.monotonic() < deadline and to_team() != ["tcp", "udp"]:
@@ -161,3 +162,83 @@ def test_best_effort_keys_take_the_udp_link_and_reliable_ones_keep_tcp_between_t
     assert udp_stats["dropped"] > 0 and 30 <= len(arrived["be"]) < 100, "best effort: over the lossy UDP, not all"
     assert statistics.median(arrived["be"]) < 0.1, "best effort does not wait for TCP"
     assert tcp_stats["passed"] > 0
+
+
+class _Links:
+    """The robot hub's links to the team hub (through the relay's port), as its link events tell:
+    (protocol, added) in order."""
+
+    def __init__(self, session, relay_port: int) -> None:
+        self.events: deque[tuple[str, bool]] = deque()
+        self.relay_port = relay_port
+        self._listener = session.info.declare_link_events_listener(self._on, history=True)
+
+    def _on(self, event) -> None:
+        protocol, _, _ = str(event.link.dst).partition("/")
+        if protocol == "tcp" and f":{self.relay_port}" not in str(event.link.dst):
+            return  # the sender's link to this hub (the UDP link's goes through the hub's gate)
+        if protocol in ("tcp", "udp"):
+            self.events.append((protocol, "PUT" in str(event.kind)))
+
+    def up(self) -> set[str]:
+        live: dict[str, int] = {"tcp": 0, "udp": 0}
+        for protocol, added in list(self.events):
+            live[protocol] += 1 if added else -1
+        return {protocol for protocol, n in live.items() if n > 0}
+
+
+def _until(predicate, timeout_s: float):
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if value := predicate():
+            return value
+        time.sleep(0.05)
+    return predicate()
+
+
+@pytest.mark.slow
+def test_a_cut_link_rejoins_on_tcp_first_and_its_udp_link_never_stands_alone():
+    """A robot hub joined to the team hub through both relays; both relays are stopped (the link
+    is cut) until the transport is gone, then the UDP relay alone comes back for 4 s: no UDP link
+    may join while there is no TCP link (a transport opened on UDP sends its link-state and
+    declarations over it, and when those are lost the hubs stay deaf to each other). Then the TCP
+    relay comes back: TCP joins first, UDP beside it, and keys cross both ways again."""
+    team_port, relay_port, robot_port = _port_free_for_both(), _port_free_for_both(), _port_free_for_both()
+    both = [("--delay-ms", "20", "--loss", "0"), ("--delay-ms", "0", "--loss", "0", "--udp")]
+    relays = [_relay(relay_port, team_port, *flags) for flags in both]
+    team = SessionConfig(mode="router", listen=links.paired([f"tcp/127.0.0.1:{team_port}"], False), connect=[])
+    robot = SessionConfig(mode="router", listen=[f"tcp/127.0.0.1:{robot_port}"],
+                          connect=links.paired([f"tcp/127.0.0.1:{relay_port}"], True))
+    near = SessionConfig(mode="client", listen=[], connect=[f"tcp/127.0.0.1:{robot_port}"], best_effort=["links/be/*"])
+    heard: dict[str, deque[float]] = {f"{k}/{way}": deque() for k in ("be", "rel") for way in ("out", "in")}
+    try:
+        with open_session(team) as hub, open_session(robot) as robot_hub, open_session(near) as client:
+            seen = _Links(robot_hub, relay_port)
+            for session, way in ((hub, "out"), (client, "in")):
+                for kind in ("be", "rel"):
+                    session.declare_subscriber(f"links/{kind}/{way}", lambda s, k=f"{kind}/{way}": heard[k].append(time.monotonic()))
+
+            def crossing(since: float) -> bool:
+                for kind in ("be", "rel"):
+                    client.put(f"links/{kind}/out", b"x")
+                    hub.put(f"links/{kind}/in", b"x")
+                return all(q and q[-1] > since for q in heard.values())
+
+            assert _until(lambda: seen.up() == {"tcp", "udp"}, 30), list(seen.events)
+            assert _until(lambda: crossing(0.0), 10), "keys cross both ways before the cut"
+            for relay in relays:
+                _stopped(relay)
+            assert _until(lambda: not seen.up(), 15), list(seen.events)
+            relays[1] = _relay(relay_port, team_port, *both[1])
+            cut_events = len(seen.events)
+            time.sleep(4.0)  # four UDP handshakes or so, each through a lossless relay
+            assert list(seen.events)[cut_events:] == [], "a UDP link joined without a TCP link"
+            relays[0] = _relay(relay_port, team_port, *both[0])
+            assert _until(lambda: seen.up() == {"tcp", "udp"}, 30), list(seen.events)
+            assert list(seen.events)[cut_events] == ("tcp", True), "the transport reopens on TCP"
+            back = time.monotonic()
+            assert _until(lambda: crossing(back), 10), {k: len(q) for k, q in heard.items()}
+    finally:
+        for relay in relays:
+            if relay.poll() is None:
+                _stopped(relay)

@@ -10,8 +10,11 @@ the realtime sensors, the simulator's clock and referee (each published every ti
 to the simulator and the team channel, where the newest value is worth more than an old one
 repaired.
 
-The UDP link comes first in a hub's ``connect`` list and each link's handshake is given one second
-(zenoh waits ten by default): a handshake datagram lost behind a lossy radio is retried soon.
+Each link's handshake is given one second (zenoh waits ten by default): a handshake datagram lost
+behind a lossy radio is retried soon. A hub's UDP link reaches the team hub through a gate
+(:mod:`cross.link_gate`) that lets datagrams pass only while its TCP link is up, so the transport
+always opens on TCP: zenoh sends reliable messages over the UDP link when it is the only one,
+and a lost link-state or declaration leaves the two hubs deaf to each other.
 """
 
 from __future__ import annotations

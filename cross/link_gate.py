@@ -83,8 +83,9 @@ class UdpGate:
 
     def _forget_idle(self, now: float) -> None:
         for link in [k for k, at in self._last.items() if now - at > _IDLE_FLOW_S]:
-            flow = self._flows.pop(link)
             self._last.pop(link)
+            if (flow := self._flows.pop(link, None)) is None:
+                continue
             self._owners.pop(flow)
             self._selector.unregister(flow)
             flow.close()
@@ -97,12 +98,15 @@ class UdpGate:
         if not self.is_open:
             self.dropped += 1
             return
-        link = sender if source is self._local else self._owners[source]
+        link = sender if source is self._local else self._owners.get(source)
+        flow = self._upstream(link) if source is self._local else source
+        if link is None or flow is None:
+            self.dropped += 1
+            return
         self._last[link] = time.monotonic()
         try:
             if source is self._local:
-                if (flow := self._upstream(link)) is not None:
-                    flow.send(data)
+                flow.send(data)
             else:
                 self._local.sendto(data, link)
             self.passed += 1

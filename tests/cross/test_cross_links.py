@@ -17,7 +17,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from cross import compose, links
+from cross import compose, link_gate, links
 from cross.config import SessionConfig, from_env, to_env
 from cross.session import open_session
 from cross_harness import child_env
@@ -242,3 +242,45 @@ def test_a_cut_link_rejoins_on_tcp_first_and_its_udp_link_never_stands_alone():
         for relay in relays:
             if relay.poll() is None:
                 _stopped(relay)
+
+
+def test_the_gate_relays_both_ways_while_open_one_upstream_socket_per_link_and_nothing_while_closed():
+    with socket.socket(type=socket.SOCK_DGRAM) as team, socket.socket(type=socket.SOCK_DGRAM) as a, \
+            socket.socket(type=socket.SOCK_DGRAM) as b:
+        team.bind(("127.0.0.1", 0))
+        team.settimeout(2.0)
+        gate = link_gate.UdpGate("127.0.0.1:{}".format(team.getsockname()[1]))
+        try:
+            gate.is_open = True
+            a.sendto(b"from a", ("127.0.0.1", gate.port))
+            data, upstream_a = team.recvfrom(100)
+            assert data == b"from a"
+            team.sendto(b"to a", upstream_a)
+            a.settimeout(2.0)
+            assert a.recvfrom(100)[0] == b"to a", "the team hub's answer reaches the link it answers"
+            b.sendto(b"from b", ("127.0.0.1", gate.port))
+            data, upstream_b = team.recvfrom(100)
+            assert data == b"from b" and upstream_b != upstream_a, "each link its own upstream socket"
+            gate.is_open = False
+            a.sendto(b"closed", ("127.0.0.1", gate.port))
+            team.sendto(b"closed", upstream_a)
+            team.settimeout(0.5)
+            with pytest.raises(TimeoutError):
+                team.recvfrom(100)
+            a.settimeout(0.5)
+            with pytest.raises(TimeoutError):
+                a.recvfrom(100)
+            assert gate.dropped == 2 and gate.passed == 3
+        finally:
+            gate.close()
+
+
+def test_only_a_udp_endpoint_paired_with_a_tcp_one_is_gated():
+    gates = link_gate.Gates(["udp/127.0.0.1:7447?rel=0", "tcp/127.0.0.1:7447?rel=1", "udp/127.0.0.1:7448?rel=0",
+                             "tcp/127.0.0.1:7449"])
+    try:
+        assert gates.endpoints[1:] == ["tcp/127.0.0.1:7447?rel=1", "udp/127.0.0.1:7448?rel=0", "tcp/127.0.0.1:7449"]
+        gate = gates.gates["127.0.0.1:7447"]
+        assert gates.endpoints[0] == f"udp/127.0.0.1:{gate.port}?rel=0" and len(set(gates.gates.values())) == 1
+    finally:
+        gates.close()

@@ -1,5 +1,5 @@
 """The UDP link's gate (compose ``zenoh.best_effort_udp``): a hub's UDP link to the team hub may
-carry datagrams only while its TCP link to the same hub is up.
+start only while its TCP link to the same hub is up.
 
 Why: zenoh puts a message on the link that matches its reliability and, when there is none, on
 any link of the transport. A transport whose only link is the UDP one (its handshake finished
@@ -8,9 +8,13 @@ over it: the routers' link-state and the declarations of subscribers, queryables
 Lost behind a lossy radio, they are never sent again, and the two hubs route nothing to each
 other (zenoh logs ``Received LinkState ... with unknown link mapping`` and ``Subscriber from
 unknown router``) until the transport closes, which a live UDP link delays indefinitely. So the
-hub's UDP endpoint is pointed at a gate on loopback that relays datagrams to the team hub's UDP
-port only while the hub has a TCP link there: the transport always opens on TCP, and when the TCP
-link is lost the UDP link is starved too, so it cannot keep a deaf transport alive.
+hub's UDP endpoint is pointed at a gate on loopback that relays the datagrams of a new UDP link
+(a new local socket) to the team hub's UDP port only while the hub has a TCP link there: the
+transport always opens on TCP, on both hubs (the team hub sees no UDP handshake before the TCP
+transport is up). A link already started keeps passing when the TCP link is lost: starving it
+too would close the transport behind every retransmission stall longer than the lease, a second
+or two of silence each time, where the UDP link keeps the best-effort traffic flowing while the
+TCP link comes back (what is sent reliably in between is not repaired: docs/operations.md).
 
 The gate is a thread of the hub's process; one upstream socket per local UDP link (zenoh gives
 each link its own socket, and the team hub tells links apart by their address).
@@ -48,14 +52,15 @@ def _resolved(address: str) -> set[str]:
 
 class UdpGate:
     """Relays datagrams between local UDP links (sent to ``port`` on loopback) and ``team``
-    (``host:port``), both ways, while open; drops them while closed (the start)."""
+    (``host:port``), both ways; a link not seen before is admitted only while ``admits`` (False
+    at the start), and its datagrams are dropped until then."""
 
     def __init__(self, team: str) -> None:
         self.team = team
         self._local = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self._local.bind(("127.0.0.1", 0))
         self.port: int = self._local.getsockname()[1]
-        self.is_open = False
+        self.admits = False
         self.passed = self.dropped = 0
         self._flows: dict[tuple, socket.socket] = {}  # local link's address -> its upstream socket
         self._owners: dict[socket.socket, tuple] = {}
@@ -95,11 +100,11 @@ class UdpGate:
             data, sender = source.recvfrom(_DATAGRAM_BYTES)
         except OSError:
             return  # e.g. the team hub's port unreachable: its next datagram says more
-        if not self.is_open:
-            self.dropped += 1
-            return
         link = sender if source is self._local else self._owners.get(source)
-        flow = self._upstream(link) if source is self._local else source
+        if source is self._local:
+            flow = self._flows.get(link) or (self._upstream(link) if self.admits else None)
+        else:
+            flow = source
         if link is None or flow is None:
             self.dropped += 1
             return
@@ -145,7 +150,7 @@ class Gates:
         self._lock = threading.Lock()
 
     def on_link(self, event) -> None:
-        """A zenoh link event of the hub: a gate opens while a TCP link to its address is up."""
+        """A zenoh link event of the hub: a gate admits new links while a TCP link to its address is up."""
         dst = str(event.link.dst)
         protocol, _, rest = dst.partition("/")
         gate = self.gates.get(rest.split("?")[0]) if protocol == "tcp" else None
@@ -157,7 +162,7 @@ class Gates:
                 links.add(str(event.link.src))
             else:
                 links.discard(str(event.link.src))
-            gate.is_open = bool(links)
+            gate.admits = bool(links)
 
     @contextlib.contextmanager
     def following(self, session) -> Iterator[Gates]:

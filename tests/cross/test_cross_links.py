@@ -244,33 +244,33 @@ def test_a_cut_link_rejoins_on_tcp_first_and_its_udp_link_never_stands_alone():
                 _stopped(relay)
 
 
-def test_the_gate_relays_both_ways_while_open_one_upstream_socket_per_link_and_nothing_while_closed():
+def test_the_gate_relays_both_ways_one_upstream_socket_per_link_and_admits_new_links_only_when_told():
     with socket.socket(type=socket.SOCK_DGRAM) as team, socket.socket(type=socket.SOCK_DGRAM) as a, \
-            socket.socket(type=socket.SOCK_DGRAM) as b:
+            socket.socket(type=socket.SOCK_DGRAM) as b, socket.socket(type=socket.SOCK_DGRAM) as c:
         team.bind(("127.0.0.1", 0))
-        team.settimeout(2.0)
+        for s in (team, a, b, c):
+            s.settimeout(2.0)
         gate = link_gate.UdpGate("127.0.0.1:{}".format(team.getsockname()[1]))
         try:
-            gate.is_open = True
+            gate.admits = True
             a.sendto(b"from a", ("127.0.0.1", gate.port))
             data, upstream_a = team.recvfrom(100)
             assert data == b"from a"
             team.sendto(b"to a", upstream_a)
-            a.settimeout(2.0)
             assert a.recvfrom(100)[0] == b"to a", "the team hub's answer reaches the link it answers"
             b.sendto(b"from b", ("127.0.0.1", gate.port))
             data, upstream_b = team.recvfrom(100)
             assert data == b"from b" and upstream_b != upstream_a, "each link its own upstream socket"
-            gate.is_open = False
-            a.sendto(b"closed", ("127.0.0.1", gate.port))
-            team.sendto(b"closed", upstream_a)
+            gate.admits = False
+            a.sendto(b"a again", ("127.0.0.1", gate.port))
+            assert team.recvfrom(100) == (b"a again", upstream_a), "a link already started keeps passing"
+            team.sendto(b"to a again", upstream_a)
+            assert a.recvfrom(100)[0] == b"to a again"
+            c.sendto(b"from c", ("127.0.0.1", gate.port))
             team.settimeout(0.5)
             with pytest.raises(TimeoutError):
                 team.recvfrom(100)
-            a.settimeout(0.5)
-            with pytest.raises(TimeoutError):
-                a.recvfrom(100)
-            assert gate.dropped == 2 and gate.passed == 3
+            assert gate.dropped == 1 and gate.passed == 5
         finally:
             gate.close()
 

@@ -12,9 +12,9 @@ repaired.
 
 Each link's handshake is given one second (zenoh waits ten by default): a handshake datagram lost
 behind a lossy radio is retried soon. A hub's UDP link reaches the team hub through a gate
-(:mod:`cross.link_gate`) that lets datagrams pass only while its TCP link is up, so the transport
-always opens on TCP: zenoh sends reliable messages over the UDP link when it is the only one,
-and a lost link-state or declaration leaves the two hubs deaf to each other.
+(:mod:`cross.link_gate`) that lets a new UDP link start only while its TCP link is up, so the
+transport always opens on TCP: zenoh sends reliable messages over the UDP link when it is the
+only one, and a lost link-state or declaration leaves the two hubs deaf to each other.
 """
 
 from __future__ import annotations

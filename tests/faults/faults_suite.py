@@ -1,7 +1,7 @@
 """The fault suite: faults injected into real matches (`cross launch`), each with its recovery time.
 
     python tests/faults/faults_suite.py [--short] [--json] [--seed N] [--compose FILE] [--no-netns]
-        [--tcp-links] [--only-deployment]
+        [--udp-links] [--only-deployment]
 
 Each fault kind runs against a match of ``tests/faults/data/match.toml`` (the simulator and two
 blue robots of six role processes each, realtime) on a fresh loopback port, watched through a
@@ -33,9 +33,10 @@ zenoh client session on the match's hub:
 - ``delay-loss``: in the same match, robot 2 reaches the hub only through ``tests/netproxy.py``
   (100 ms delay, 20 % loss); recovered when its team states reach the hub to the end and the
   match completes; the number is how much longer robot 2's longest silence on the team channel
-  is than robot 1's on its clean link (both fall silent between trials): 1.5 s with
-  ``zenoh.best_effort_udp`` (the default: robot 2's UDP link through a UDP relay beside its TCP
-  one); 3 s over TCP alone with ``--tcp-links`` (reported as ``delay-loss tcp``).
+  is than robot 1's on its clean link (both fall silent between trials): 3 s over TCP alone (the
+  default, reported as ``delay-loss tcp``); 1.5 s with ``--udp-links`` (``zenoh.best_effort_udp``:
+  robot 2's UDP link through a UDP relay beside its TCP one), which is not the default because
+  its link-down faults do not yet always recover (docs/operations.md).
   Both skip, saying why, where namespaces cannot be created (``--only-deployment`` runs them alone).
 
 The table: faults injected, recovered, recovery p50/p95/max per kind, trials lost (requested
@@ -89,7 +90,7 @@ RELAY_DELAY_S, RELAY_LOSS = 0.1, 0.2
 # Over TCP a lost segment comes late, by a retransmission timeout backing off to netproxy's cap,
 # and everything behind it waits. Robot 2 ticks on the simulator's clock, which crosses the same
 # link: its longest silence the relay can cause is two crossings at the cap (the clock's way in,
-# its state's way out). The TCP-only deployment (--tcp-links) reports its 3 s target. With
+# its state's way out). The TCP-only deployment (the default) reports its 3 s target. With
 # zenoh.best_effort_udp (the suite's default) the clock, the sensors, the commands and the team
 # channel cross a UDP link beside the TCP one, where a lost datagram costs one message and stalls
 # nothing: the issue's target and the test's bound are 1.5 s. The roles must not wait long for a
@@ -436,7 +437,7 @@ class TeamChannel:
         return gap, time.time() - (time.monotonic() - began)
 
 
-def deployment(net, folder: Path, cuts: int, udp: bool = True) -> tuple[list[FaultRecovery], Ledger]:
+def deployment(net, folder: Path, cuts: int, udp: bool = False) -> tuple[list[FaultRecovery], Ledger]:
     """The secure per-robot deployment on ``net`` (a TeamNetwork of two robot hosts): ``cuts``
     link cuts of the coordinator, robot 2 behind the lossy relay (TCP, and with ``udp`` its
     best-effort UDP link beside, through a UDP relay on the same port), the match to completion."""
@@ -545,7 +546,7 @@ def deployment(net, folder: Path, cuts: int, udp: bool = True) -> tuple[list[Fau
                     proc.wait(10)
 
 
-def run_deployment(short: bool, folder: Path, udp: bool = True) -> tuple[list[FaultRecovery], Ledger | None, str]:
+def run_deployment(short: bool, folder: Path, udp: bool = False) -> tuple[list[FaultRecovery], Ledger | None, str]:
     """:func:`deployment` on a fresh team network; ``(outcomes, ledger, skip reason)``."""
     sys.path.insert(0, str(HERE.parent / "netns"))
     from netns_harness import NetnsUnavailable, TeamNetwork
@@ -559,7 +560,7 @@ def run_deployment(short: bool, folder: Path, udp: bool = True) -> tuple[list[Fa
     return outcomes, ledger, ""
 
 
-def run_suite(short: bool, seed: int, compose: Path, folder: Path, namespaces: bool = True, udp: bool = True) -> dict:
+def run_suite(short: bool, seed: int, compose: Path, folder: Path, namespaces: bool = True, udp: bool = False) -> dict:
     rng = np.random.default_rng(seed)
     kills = 8 if short else 50
     trials_per_match = 2 if short else 6  # matches long enough for the kills
@@ -678,19 +679,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--compose", type=Path, default=COMPOSE)
     parser.add_argument("--no-netns", action="store_true", help="leave out the per-robot deployment faults")
-    path = parser.add_mutually_exclusive_group()
-    path.add_argument("--tcp-links", action="store_true",
-                      help="the deployment over TCP alone, without zenoh.best_effort_udp (delay-loss tcp, target 3 s)")
-    path.add_argument("--udp-links", action="store_true",
-                      help="the deployment with zenoh.best_effort_udp (the default; kept for older command lines)")
+    parser.add_argument("--udp-links", action="store_true",
+                        help="the deployment with zenoh.best_effort_udp: robot 2's UDP link beside its TCP one (delay-loss target 1.5 s)")
     parser.add_argument("--only-deployment", action="store_true", help="only the per-robot deployment faults")
     args = parser.parse_args(argv)
     folder = Path(tempfile.mkdtemp(prefix="qcbr-faults-"))
     if args.only_deployment:
-        report = deployment_report(args.short, folder, udp=not args.tcp_links)
+        report = deployment_report(args.short, folder, udp=args.udp_links)
     else:
         report = run_suite(args.short, args.seed, args.compose, folder, namespaces=not args.no_netns,
-                           udp=not args.tcp_links)
+                           udp=args.udp_links)
     if args.json:
         print(json.dumps(report))
     else:

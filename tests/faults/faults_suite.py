@@ -291,6 +291,11 @@ def sigkill(match: Match, rng: np.random.Generator, count: int, every_s: float) 
             out.recovered += 1
             out.recovery_s.append(time.monotonic() - killed_at)
             out.slowest = max(out.slowest, (out.recovery_s[-1], name))
+        elif match.ended:
+            # the match's trials ended while the role came back: no manager is left to say
+            # whether it did, so the kill is made again in the next match, not counted lost
+            out.injected -= 1
+            out.notes.append(f"a kill of {name} as its match ended, not counted")
         time.sleep(max(0.0, every_s - (time.monotonic() - killed_at)))
     return out
 
@@ -585,6 +590,7 @@ def run_suite(short: bool, seed: int, compose: Path, folder: Path, namespaces: b
             part = sigkill(match, rng, kills - kill_outcome.injected, every_s=1.0)
             kill_outcome.injected += part.injected
             kill_outcome.recovered += part.recovered
+            kill_outcome.notes += part.notes
             kill_outcome.recovery_s += part.recovery_s
             kill_outcome.slowest = max(kill_outcome.slowest, part.slowest)
             if stop_outcome is None and not match.ended:

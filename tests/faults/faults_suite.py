@@ -35,8 +35,9 @@ zenoh client session on the match's hub:
   match completes; the number is how much longer robot 2's longest silence on the team channel
   is than robot 1's on its clean link (both fall silent between trials): 3 s over TCP alone (the
   default, reported as ``delay-loss tcp``); 1.5 s with ``--udp-links`` (``zenoh.best_effort_udp``:
-  robot 2's UDP link through a UDP relay beside its TCP one), which is not the default because
-  its link-down faults do not yet always recover (docs/operations.md).
+  robot 2's UDP link through a UDP relay beside its TCP one), not the default: its link-down
+  faults now recover (cross.link_gate), but it did not meet its targets in every run
+  (docs/operations.md).
   Both skip, saying why, where namespaces cannot be created (``--only-deployment`` runs them alone).
 
 The table: faults injected, recovered, recovery p50/p95/max per kind, trials lost (requested

@@ -3,7 +3,8 @@ each robot's stack (compose/robot.toml) under its own manager, joined over a bri
 endpoints. A match runs to completion through the coordinator's link cut for 10 s (the other
 robot elects itself within 3 s, the cut one rejoins within 3 s of the link coming back), with
 100 ms delay and 20 % loss on robot 2's link through the relay (TCP: the suite's default path;
-zenoh.best_effort_udp's is `faults_suite.py --udp-links`, not yet reliable enough to assert)."""
+zenoh.best_effort_udp's is `faults_suite.py --udp-links`: its link-down faults recover since
+cross.link_gate, but its 1.5 s bound was missed in one of its six runs, so it is not asserted)."""
 
 from __future__ import annotations
 

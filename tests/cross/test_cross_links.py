@@ -17,7 +17,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from cross import compose, links
+from cross import compose, link_gate, links
 from cross.config import SessionConfig, from_env, to_env
 from cross.session import open_session
 from cross_harness import child_env
@@ -137,8 +137,9 @@ def test_best_effort_keys_take_the_udp_link_and_reliable_ones_keep_tcp_between_t
         with open_session(team) as hub, open_session(robot) as robot_hub, open_session(sender) as client:
             # a UDP handshake lost on the way is retried (zenoh does not repeat its datagrams)
             def to_team() -> list[str]:
+                # every link but the sender's (the UDP one goes through the hub's gate: cross.link_gate)
                 return sorted(str(link.dst).split("/")[0] for link in robot_hub.info.links()
-                              if f":{relay_port}" in str(link.dst))
+                              if f":{robot_port}" not in str(link.src))
 
             deadline = time.monotonic() + 30
             while time.monotonic() < deadline and to_team() != ["tcp", "udp"]:
@@ -161,3 +162,125 @@ def test_best_effort_keys_take_the_udp_link_and_reliable_ones_keep_tcp_between_t
     assert udp_stats["dropped"] > 0 and 30 <= len(arrived["be"]) < 100, "best effort: over the lossy UDP, not all"
     assert statistics.median(arrived["be"]) < 0.1, "best effort does not wait for TCP"
     assert tcp_stats["passed"] > 0
+
+
+class _Links:
+    """The robot hub's links to the team hub (through the relay's port), as its link events tell:
+    (protocol, added) in order."""
+
+    def __init__(self, session, relay_port: int) -> None:
+        self.events: deque[tuple[str, bool]] = deque()
+        self.relay_port = relay_port
+        self._listener = session.info.declare_link_events_listener(self._on, history=True)
+
+    def _on(self, event) -> None:
+        protocol, _, _ = str(event.link.dst).partition("/")
+        if protocol == "tcp" and f":{self.relay_port}" not in str(event.link.dst):
+            return  # the sender's link to this hub (the UDP link's goes through the hub's gate)
+        if protocol in ("tcp", "udp"):
+            self.events.append((protocol, "PUT" in str(event.kind)))
+
+    def up(self) -> set[str]:
+        live: dict[str, int] = {"tcp": 0, "udp": 0}
+        for protocol, added in list(self.events):
+            live[protocol] += 1 if added else -1
+        return {protocol for protocol, n in live.items() if n > 0}
+
+
+def _until(predicate, timeout_s: float):
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if value := predicate():
+            return value
+        time.sleep(0.05)
+    return predicate()
+
+
+@pytest.mark.slow
+def test_a_cut_link_rejoins_on_tcp_first_and_its_udp_link_never_stands_alone():
+    """A robot hub joined to the team hub through both relays; both relays are stopped (the link
+    is cut) until the transport is gone, then the UDP relay alone comes back for 4 s: no UDP link
+    may join while there is no TCP link (a transport opened on UDP sends its link-state and
+    declarations over it, and when those are lost the hubs stay deaf to each other). Then the TCP
+    relay comes back: TCP joins first, UDP beside it, and keys cross both ways again."""
+    team_port, relay_port, robot_port = _port_free_for_both(), _port_free_for_both(), _port_free_for_both()
+    both = [("--delay-ms", "20", "--loss", "0"), ("--delay-ms", "0", "--loss", "0", "--udp")]
+    relays = [_relay(relay_port, team_port, *flags) for flags in both]
+    team = SessionConfig(mode="router", listen=links.paired([f"tcp/127.0.0.1:{team_port}"], False), connect=[])
+    robot = SessionConfig(mode="router", listen=[f"tcp/127.0.0.1:{robot_port}"],
+                          connect=links.paired([f"tcp/127.0.0.1:{relay_port}"], True))
+    near = SessionConfig(mode="client", listen=[], connect=[f"tcp/127.0.0.1:{robot_port}"], best_effort=["links/be/*"])
+    heard: dict[str, deque[float]] = {f"{k}/{way}": deque() for k in ("be", "rel") for way in ("out", "in")}
+    try:
+        with open_session(team) as hub, open_session(robot) as robot_hub, open_session(near) as client:
+            seen = _Links(robot_hub, relay_port)
+            for session, way in ((hub, "out"), (client, "in")):
+                for kind in ("be", "rel"):
+                    session.declare_subscriber(f"links/{kind}/{way}", lambda s, k=f"{kind}/{way}": heard[k].append(time.monotonic()))
+
+            def crossing(since: float) -> bool:
+                for kind in ("be", "rel"):
+                    client.put(f"links/{kind}/out", b"x")
+                    hub.put(f"links/{kind}/in", b"x")
+                return all(q and q[-1] > since for q in heard.values())
+
+            assert _until(lambda: seen.up() == {"tcp", "udp"}, 30), list(seen.events)
+            assert _until(lambda: crossing(0.0), 10), "keys cross both ways before the cut"
+            for relay in relays:
+                _stopped(relay)
+            assert _until(lambda: not seen.up(), 15), list(seen.events)
+            relays[1] = _relay(relay_port, team_port, *both[1])
+            cut_events = len(seen.events)
+            time.sleep(4.0)  # four UDP handshakes or so, each through a lossless relay
+            assert list(seen.events)[cut_events:] == [], "a UDP link joined without a TCP link"
+            relays[0] = _relay(relay_port, team_port, *both[0])
+            assert _until(lambda: seen.up() == {"tcp", "udp"}, 30), list(seen.events)
+            assert list(seen.events)[cut_events] == ("tcp", True), "the transport reopens on TCP"
+            back = time.monotonic()
+            assert _until(lambda: crossing(back), 10), {k: len(q) for k, q in heard.items()}
+    finally:
+        for relay in relays:
+            if relay.poll() is None:
+                _stopped(relay)
+
+
+def test_the_gate_relays_both_ways_one_upstream_socket_per_link_and_admits_new_links_only_when_told():
+    with socket.socket(type=socket.SOCK_DGRAM) as team, socket.socket(type=socket.SOCK_DGRAM) as a, \
+            socket.socket(type=socket.SOCK_DGRAM) as b, socket.socket(type=socket.SOCK_DGRAM) as c:
+        team.bind(("127.0.0.1", 0))
+        for s in (team, a, b, c):
+            s.settimeout(2.0)
+        gate = link_gate.UdpGate("127.0.0.1:{}".format(team.getsockname()[1]))
+        try:
+            gate.admits = True
+            a.sendto(b"from a", ("127.0.0.1", gate.port))
+            data, upstream_a = team.recvfrom(100)
+            assert data == b"from a"
+            team.sendto(b"to a", upstream_a)
+            assert a.recvfrom(100)[0] == b"to a", "the team hub's answer reaches the link it answers"
+            b.sendto(b"from b", ("127.0.0.1", gate.port))
+            data, upstream_b = team.recvfrom(100)
+            assert data == b"from b" and upstream_b != upstream_a, "each link its own upstream socket"
+            gate.admits = False
+            a.sendto(b"a again", ("127.0.0.1", gate.port))
+            assert team.recvfrom(100) == (b"a again", upstream_a), "a link already started keeps passing"
+            team.sendto(b"to a again", upstream_a)
+            assert a.recvfrom(100)[0] == b"to a again"
+            c.sendto(b"from c", ("127.0.0.1", gate.port))
+            team.settimeout(0.5)
+            with pytest.raises(TimeoutError):
+                team.recvfrom(100)
+            assert gate.dropped == 1 and gate.passed == 5
+        finally:
+            gate.close()
+
+
+def test_only_a_udp_endpoint_paired_with_a_tcp_one_is_gated():
+    gates = link_gate.Gates(["udp/127.0.0.1:7447?rel=0", "tcp/127.0.0.1:7447?rel=1", "udp/127.0.0.1:7448?rel=0",
+                             "tcp/127.0.0.1:7449"])
+    try:
+        assert gates.endpoints[1:] == ["tcp/127.0.0.1:7447?rel=1", "udp/127.0.0.1:7448?rel=0", "tcp/127.0.0.1:7449"]
+        gate = gates.gates["127.0.0.1:7447"]
+        assert gates.endpoints[0] == f"udp/127.0.0.1:{gate.port}?rel=0" and len(set(gates.gates.values())) == 1
+    finally:
+        gates.close()

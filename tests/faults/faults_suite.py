@@ -35,8 +35,9 @@ zenoh client session on the match's hub:
   match completes; the number is how much longer robot 2's longest silence on the team channel
   is than robot 1's on its clean link (both fall silent between trials): 3 s over TCP alone (the
   default, reported as ``delay-loss tcp``); 1.5 s with ``--udp-links`` (``zenoh.best_effort_udp``:
-  robot 2's UDP link through a UDP relay beside its TCP one), which is not the default because
-  its link-down faults do not yet always recover (docs/operations.md).
+  robot 2's UDP link through a UDP relay beside its TCP one), not the default: its link-down
+  faults now recover (cross.link_gate), but it did not meet its targets in every run
+  (docs/operations.md).
   Both skip, saying why, where namespaces cannot be created (``--only-deployment`` runs them alone).
 
 The table: faults injected, recovered, recovery p50/p95/max per kind, trials lost (requested
@@ -291,6 +292,11 @@ def sigkill(match: Match, rng: np.random.Generator, count: int, every_s: float) 
             out.recovered += 1
             out.recovery_s.append(time.monotonic() - killed_at)
             out.slowest = max(out.slowest, (out.recovery_s[-1], name))
+        elif match.ended:
+            # the match's trials ended while the role came back: no manager is left to say
+            # whether it did, so the kill is made again in the next match, not counted lost
+            out.injected -= 1
+            out.notes.append(f"a kill of {name} as its match ended, not counted")
         time.sleep(max(0.0, every_s - (time.monotonic() - killed_at)))
     return out
 
@@ -585,6 +591,7 @@ def run_suite(short: bool, seed: int, compose: Path, folder: Path, namespaces: b
             part = sigkill(match, rng, kills - kill_outcome.injected, every_s=1.0)
             kill_outcome.injected += part.injected
             kill_outcome.recovered += part.recovered
+            kill_outcome.notes += part.notes
             kill_outcome.recovery_s += part.recovery_s
             kill_outcome.slowest = max(kill_outcome.slowest, part.slowest)
             if stop_outcome is None and not match.ended:

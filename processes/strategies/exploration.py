@@ -26,10 +26,10 @@ from typing import Annotated
 import msgspec
 import numpy as np
 
-from processes.field import HALF_LENGTH_M, HALF_WIDTH_M, to_field
+from processes.field import HALF_LENGTH_M, HALF_WIDTH_M
 from processes.strategies.playbook import Situation as Play
+from processes.strategies.retained_case import authored_scene
 from processes.strategies.situation import Situation
-from processes.strategies.team_play import opponents_seen
 from qcbr.cases import Kick, Pass
 
 #: Case ids of variations begin so; a retained one is renamed like every retained case.
@@ -69,25 +69,20 @@ class Explorer:
         """A variation of the reactive play in scene ``s`` (see the module docstring), or None: not
         drawn this time, or no pose, ball or teammate to pass to. One draw decides, one more
         places the run (so the draws follow the decisions only)."""
-        ball = s.ball_robot()
-        mates = [m for m in s.teammates if not m.fallen]
-        if self.p.rate <= 0.0 or s.pose is None or ball is None or not mates:
+        at = authored_scene(s)
+        if self.p.rate <= 0.0 or at is None or not at.teammates:
             return None
         if self.rng.random() >= self.p.rate:
             return None
-        turn = s.attack  # the authored frame: this team attacking +x
-        pose = (s.pose.x_m, s.pose.y_m, s.pose.theta_rad)
-        bx, by = (turn * v for v in to_field(pose, *ball))
+        bx, by = at.ball
         ahead, across = self.rng.uniform(*self.p.ahead_m), self.rng.uniform(-self.p.across_m, self.p.across_m)
         target = (min(bx + ahead, HALF_LENGTH_M - MARGIN_M),
                   max(-HALF_WIDTH_M + MARGIN_M, min(HALF_WIDTH_M - MARGIN_M, by + across)))
-        placed = [(turn * m.x_m, turn * m.y_m) for m in mates]
+        placed = list(at.teammates)
         receiver = min(range(len(placed)), key=lambda i: math.dist(placed[i], target))
         placed.insert(0, placed.pop(receiver))  # the receiver is teammate1
-        theta = pose[2] if turn > 0 else math.remainder(pose[2] + math.pi, math.tau)
         self.count += 1
         return Play(
-            id=f"{EXPLORE_PREFIX}{self.count}", ball=(bx, by), coordinator=(turn * pose[0], turn * pose[1], theta),
-            teammates=placed, opponents=[(turn * x, turn * y) for x, y in (to_field(pose, *o) for o in opponents_seen(s))],
-            coordinator_actions=[Pass(to="teammate1")], teammate_targets=[target, *placed[1:]],
+            id=f"{EXPLORE_PREFIX}{self.count}", ball=at.ball, coordinator=at.coordinator, teammates=placed,
+            opponents=at.opponents, coordinator_actions=[Pass(to="teammate1")], teammate_targets=[target, *placed[1:]],
             teammate_actions=[[Kick(target="goal")]] + [[] for _ in placed[1:]])

@@ -18,6 +18,7 @@ no case.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 from cross.messages import RetrievalRecord
 from processes.field import to_field
@@ -32,31 +33,52 @@ COORDINATOR_PLAY = (WalkTo(target="ball"), Kick(target="goal"))
 TEAMMATE_PLAY = (Wait(),)
 
 
-def retained_case(case_id: str, scene: Situation, record: RetrievalRecord, frame: str) -> Case | None:
-    """The case of the reactive play decided in ``scene`` (explained by ``record``), or ``None``
-    when the scene cannot make one; ``frame`` is the frame of the strategy's case base."""
+Point = tuple[float, float]
+
+
+class AuthoredScene(NamedTuple):
+    """A coordinator's scene in the authored frame (blue attacking +x): the ball, its own pose,
+    the standing teammates and the opponents in view, as a situation of the playbook holds them."""
+
+    ball: Point
+    coordinator: tuple[float, float, float]
+    teammates: list[Point]
+    opponents: list[Point]
+
+
+def authored_scene(scene: Situation) -> AuthoredScene | None:
+    """``scene`` in the authored frame (a team attacking -x is turned by half a turn, as
+    :mod:`metric` turns its scene), or ``None`` without a pose or a ball."""
     ball = scene.ball_robot()
-    if scene.pose is None or ball is None or record.frame != frame or not record.ball:
-        return None
-    mates = [m for m in scene.teammates if not m.fallen]
-    opponents = opponents_seen(scene)
-    if len(record.teammates) != len(mates) or len(record.opponents) != len(opponents):
+    if scene.pose is None or ball is None:
         return None
     pose = (scene.pose.x_m, scene.pose.y_m, scene.pose.theta_rad)
     turn = scene.attack
 
-    def authored(p: tuple[float, float]) -> tuple[float, float]:
+    def authored(p: Point) -> Point:
         return turn * p[0], turn * p[1]
 
     theta = pose[2] if turn > 0 else math.remainder(pose[2] + math.pi, math.tau)
-    stood = tuple(authored((m.x_m, m.y_m)) for m in mates)
+    return AuthoredScene(ball=authored(to_field(pose, *ball)), coordinator=(*authored(pose[:2]), theta),
+                         teammates=[authored((m.x_m, m.y_m)) for m in scene.teammates if not m.fallen],
+                         opponents=[authored(to_field(pose, *o)) for o in opponents_seen(scene)])
+
+
+def retained_case(case_id: str, scene: Situation, record: RetrievalRecord, frame: str) -> Case | None:
+    """The case of the reactive play decided in ``scene`` (explained by ``record``), or ``None``
+    when the scene cannot make one; ``frame`` is the frame of the strategy's case base."""
+    at = authored_scene(scene)
+    if at is None or record.frame != frame or not record.ball:
+        return None
+    if len(record.teammates) != len(at.teammates) or len(record.opponents) != len(at.opponents):
+        return None
+    stood = tuple(at.teammates)
     try:
         metric = MetricPart(
-            ball=authored(to_field(pose, *ball)), coordinator=(*authored(pose[:2]), theta), teammates=stood,
-            opponents=tuple(authored(to_field(pose, *o)) for o in opponents),
-            ball_scope=BALL_SCOPE_M, opponent_scopes=(OPPONENT_SCOPE_M,) * len(opponents), targets=stood)
+            ball=at.ball, coordinator=at.coordinator, teammates=stood, opponents=tuple(at.opponents),
+            ball_scope=BALL_SCOPE_M, opponent_scopes=(OPPONENT_SCOPE_M,) * len(at.opponents), targets=stood)
         problem = Problem(teammates=tuple(record.teammates), ball=record.ball, opponents=tuple(record.opponents))
         return Case(id=case_id, problem=problem, metric=metric,
-                    solution=Solution(coordinator=COORDINATOR_PLAY, teammates=(TEAMMATE_PLAY,) * len(mates)))
+                    solution=Solution(coordinator=COORDINATOR_PLAY, teammates=(TEAMMATE_PLAY,) * len(stood)))
     except (QcbrError, ValueError):  # a label the case format does not take: no case
         return None

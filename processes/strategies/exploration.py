@@ -67,7 +67,7 @@ class Explorer:
 
     def vary(self, s: Situation) -> Play | None:
         """A variation of the reactive play in scene ``s`` (see the module docstring), or None: not
-        drawn this time, or no pose, ball or teammate to pass to. One draw decides, one more
+        drawn this time, or no pose, ball or teammate to pass to. One draw decides, two more
         places the run (so the draws follow the decisions only)."""
         at = authored_scene(s)
         if self.p.rate <= 0.0 or at is None or not at.teammates:

@@ -3,8 +3,9 @@
 Each case has a :class:`Credit`: one count per :data:`Outcome`. Its worth is one number with its
 uncertainty, the same rule for the qualitative and the metric method:
 
-- a *success* is a goal; a shot on target that did not score counts as half a success; a lost
-  ball, a ball out, a blocked play and a time-out count as none;
+- a *success* is a goal; a shot on target that did not score counts as :data:`SHOT_WEIGHT` of a
+  success (half, unless a learning policy says otherwise); a lost ball, a ball out, a blocked
+  play and a time-out count as none;
 - :func:`utility` is the Wilson lower bound (z = :data:`Z`) of the success rate, so a case must be
   used several times before it can rank high, and 0.0 for a case never used;
 - :func:`failing` says a case keeps failing: after at least ``min_uses`` uses, even the Wilson
@@ -33,8 +34,10 @@ ORIGINS: tuple[str, ...] = get_args(Origin)
 
 #: The normal quantile of the Wilson interval: 1.96 is a two-sided 95 % interval.
 Z = 1.96
+#: What a shot on target that did not score adds to the success count, unless a policy says.
+SHOT_WEIGHT = 0.5
 #: What each outcome adds to the success count.
-SUCCESS_WEIGHT = {"goal": 1.0, "shot": 0.5, "lost": 0.0, "out": 0.0, "blocked": 0.0, "timeout": 0.0}
+SUCCESS_WEIGHT = {"goal": 1.0, "shot": SHOT_WEIGHT, "lost": 0.0, "out": 0.0, "blocked": 0.0, "timeout": 0.0}
 
 Count = Annotated[int, msgspec.Meta(ge=0)]
 #: A scene context: a short string naming the kind of scene a play was decided in (how it is made is
@@ -63,8 +66,12 @@ class Credit(msgspec.Struct, frozen=True, omit_defaults=True, forbid_unknown_fie
 
     @property
     def successes(self) -> float:
-        """Goals plus half the shots on target that did not score."""
-        return self.goal + 0.5 * self.shot
+        """Goals plus :data:`SHOT_WEIGHT` of each shot on target that did not score."""
+        return self.successes_at(SHOT_WEIGHT)
+
+    def successes_at(self, shot_weight: float) -> float:
+        """Goals plus ``shot_weight`` of each shot on target that did not score."""
+        return self.goal + shot_weight * self.shot
 
 
 class InContext(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
@@ -129,14 +136,14 @@ def wilson(successes: float, n: int, z: float = Z) -> tuple[float, float]:
     return max(0.0, (centre - spread) / scale), min(1.0, (centre + spread) / scale)
 
 
-def utility(credit: Credit) -> float:
+def utility(credit: Credit, shot_weight: float = SHOT_WEIGHT) -> float:
     """The Wilson lower bound (z = 1.96) of the success rate, success = goal and a shot on target
-    half a success; 0.0 for a case never used. In [0, 1]; grows with every goal."""
-    return wilson(credit.successes, credit.uses)[0]
+    ``shot_weight`` of a success; 0.0 for a case never used. In [0, 1]; grows with every goal."""
+    return wilson(credit.successes_at(shot_weight), credit.uses)[0]
 
 
-def failing(credit: Credit, min_uses: int, below: float) -> bool:
+def failing(credit: Credit, min_uses: int, below: float, shot_weight: float = SHOT_WEIGHT) -> bool:
     """True when the case keeps failing: at least ``min_uses`` uses, and the Wilson upper bound
-    (z = 1.96) of its success rate is below ``below``."""
+    (z = 1.96) of its success rate (a shot ``shot_weight`` of a success) is below ``below``."""
     n = credit.uses
-    return n >= min_uses and n > 0 and wilson(credit.successes, n)[1] < below
+    return n >= min_uses and n > 0 and wilson(credit.successes_at(shot_weight), n)[1] < below

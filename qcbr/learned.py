@@ -23,7 +23,7 @@ import msgspec
 
 from qcbr.cases import Case, CaseBase, MetricPart, reordered
 from qcbr.cnd import distance_matrix
-from qcbr.credit import CaseRecord, Outcome, credited, credited_in, failing, utility, wilson
+from qcbr.credit import SHOT_WEIGHT, CaseRecord, Outcome, credited, credited_in, failing, utility, wilson
 from qcbr.eopra import LABEL_INDEX
 from qcbr.errors import QcbrError
 from qcbr.preference import Preference, posterior_worth
@@ -60,6 +60,8 @@ class LearningPolicy(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
       ``context_prior``: what a case's worth in a context starts from, before its plays there:
       ``"case"``, its overall worth (a case proven elsewhere is tried first, and has to fail here
       to give way); ``"flat"``, ``prior`` (what it earned elsewhere does not carry over).
+    - ``shot_weight``: what a shot on target that did not score counts for in every worth,
+      utility and forgetting test, as a fraction of a goal (:mod:`qcbr.credit`; 0: goals only).
     """
 
     min_uses: Annotated[int, msgspec.Meta(ge=1, le=1_000_000)] = 3
@@ -76,13 +78,14 @@ class LearningPolicy(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     rank_margin: Annotated[int, msgspec.Meta(ge=-1, le=1000)] = -1
     context: Literal["none", "scene"] = "none"
     context_prior: Literal["case", "flat"] = "case"
+    shot_weight: Fraction = SHOT_WEIGHT
 
     def __post_init__(self) -> None:
         # Meta bounds hold for decoded policies; this holds them for constructed ones too.
         for name, low, high in (("min_uses", 1, 1_000_000), ("forget_below", 0.0, 1.0),
                                 ("max_cases", 1, 10_000_000), ("merge_sim", 0.0, 1.0),
                                 ("rank_depth", 1, 1000), ("rank_margin", -1, 1000), ("prior", 0.0, 1.0),
-                                ("prior_weight", 1e-9, 1000.0)):
+                                ("prior_weight", 1e-9, 1000.0), ("shot_weight", 0.0, 1.0)):
             value = getattr(self, name)
             if not low <= value <= high:
                 raise QcbrError(f"learning policy {name} must be in [{low}, {high}], got {value!r}")
@@ -185,14 +188,15 @@ def maintain(base: LearnedCaseBase, policy: LearningPolicy) -> LearnedCaseBase:
     Nothing to drop: the same base is returned."""
     cases = base.cases.cases
     # Only a case with a record can have failed: in a base of thousands the rest are not tested.
-    gone = {k for k, r in base.records.items() if failing(r.credit, policy.min_uses, policy.forget_below)}
+    gone = {k for k, r in base.records.items()
+            if failing(r.credit, policy.min_uses, policy.forget_below, policy.shot_weight)}
     if not gone and len(cases) <= policy.max_cases:
         return base
     keep = [i for i, c in enumerate(cases) if c.id not in gone]
     forgotten = len(cases) - len(keep)
     excess = len(keep) - policy.max_cases
     if excess > 0:
-        order = sorted(keep, key=lambda i: (utility(base.record(cases[i].id).credit),
+        order = sorted(keep, key=lambda i: (utility(base.record(cases[i].id).credit, policy.shot_weight),
                                             -base.age(cases[i].id), -i))
         dropped = set(order[:excess])
         keep = [i for i in keep if i not in dropped]
@@ -221,10 +225,10 @@ def usable(base: LearnedCaseBase, policy: LearningPolicy) -> CaseBase:
         return base.cases
     # Only credited cases can differ from the uncredited ones' key: in a base of thousands the
     # rest are not scored one by one.
-    worth = [_worth(AUTHORED.credit, policy.optimistic_ties)] * len(cases)
+    worth = [_worth(AUTHORED.credit, policy)] * len(cases)
     index = _index(base.cases)
     for case_id, rec in base.records.items():
-        worth[index[case_id]] = _worth(rec.credit, policy.optimistic_ties)
+        worth[index[case_id]] = _worth(rec.credit, policy)
     if all(a >= b for a, b in zip(worth, worth[1:])):
         return base.cases
     order = sorted(range(len(cases)), key=worth.__getitem__, reverse=True)
@@ -241,7 +245,9 @@ def preference(base: LearnedCaseBase, policy: LearningPolicy) -> Optional[Prefer
     untried = 0.0 if lower else policy.prior
 
     def value(c, prior: float) -> float:
-        return utility(c) if lower else posterior_worth(c.successes, c.uses, prior, policy.prior_weight)
+        if lower:
+            return utility(c, policy.shot_weight)
+        return posterior_worth(c.successes_at(policy.shot_weight), c.uses, prior, policy.prior_weight)
 
     worth = {case_id: value(r.credit, policy.prior) for case_id, r in base.records.items() if r.credit.uses}
     in_context: dict[str, dict[str, float]] = {}
@@ -256,10 +262,10 @@ def preference(base: LearnedCaseBase, policy: LearningPolicy) -> Optional[Prefer
                       in_context=in_context, local=policy.context == "scene" and flat)
 
 
-def _worth(c, optimistic: bool) -> tuple[float, float]:
+def _worth(c, policy: LearningPolicy) -> tuple[float, float]:
     """The sort key of :func:`usable`: utility, then (optimistic ties) the Wilson upper bound."""
-    low, high = wilson(c.successes, c.uses)
-    return low, (high if optimistic else 0.0)
+    low, high = wilson(c.successes_at(policy.shot_weight), c.uses)
+    return low, (high if policy.optimistic_ties else 0.0)
 
 
 def _index(cb: CaseBase) -> dict[str, int]:

@@ -92,3 +92,19 @@ def test_record_round_trips_and_omits_defaults():
         msgspec.json.decode(b'{"credit":{"goal":-1}}', type=CaseRecord)
     with pytest.raises(msgspec.ValidationError, match="origin"):
         msgspec.json.decode(b'{"origin":"stolen"}', type=CaseRecord)
+
+
+@settings(max_examples=300, deadline=None)
+@given(credits, st.floats(0.0, 1.0), st.floats(0.0, 1.0))
+def test_a_shot_counts_for_its_weight(c, low, high):
+    low, high = sorted((low, high))
+    assert c.successes_at(0.0) == c.goal and c.successes == c.successes_at(0.5)
+    assert utility(c, low) <= utility(c, high) + 1e-12  # a shot never lowers a case's worth
+    assert failing(c, 1, 0.3, high) <= failing(c, 1, 0.3, low)
+    if c.shot == 0:
+        assert utility(c, low) == utility(c, high)
+
+
+def test_with_goals_only_a_saved_shot_is_worth_a_miss():
+    assert utility(Credit(goal=1, shot=4), 0.0) == utility(Credit(goal=1, lost=4), 0.0)
+    assert failing(Credit(shot=30), 3, 0.15, 0.0) and not failing(Credit(shot=30), 3, 0.15)

@@ -152,3 +152,18 @@ def test_a_margin_picks_the_worthiest_within_it_or_the_first(ws, dists, margin):
     near = min(dists[:n]) + margin
     allowed = [0] + [i for i in range(1, n) if dists[i] <= near]
     assert k in allowed and ws[k] == max(ws[i] for i in allowed)
+
+
+def test_with_goals_only_a_case_that_scores_beats_one_whose_shots_are_saved():
+    # the wing's lesson (docs/learning-in-play.md): many saved shots must not outrank fewer goals
+    cb = CaseBase(cases=(qcase("shooter", "l,f"), qcase("passer", "lf,f")))
+    lb = learned(cb)
+    for outcome in ("shot",) * 8:
+        lb = credit(lb, "shooter", outcome)
+    for outcome in ("goal", "goal", "lost", "lost", "lost"):
+        lb = credit(lb, "passer", outcome)
+    r = Retriever(cb)
+    r.prefer = preference(lb, LearningPolicy(rank_by_worth=True))
+    assert r.retrieve(PROBLEM).case_id == "shooter"  # (4 + 0.5) / 10 against (2 + 0.5) / 7
+    r.prefer = preference(lb, LearningPolicy(rank_by_worth=True, shot_weight=0.0))
+    assert r.retrieve(PROBLEM).case_id == "passer"  # 0.5 / 10 against 2.5 / 7

@@ -231,6 +231,9 @@ def _check_team_params(strategy: str, team: dict[str, dict], learning_run: bool)
             place[last] = value
     if learning_run and "learning" in nested:
         nested["learning"].setdefault("folder", ".")
+    elif "learning" in nested and "folder" not in nested["learning"]:
+        raise ConfigError("learning.* needs learning.folder=DIR (where the case bases are), "
+                          "or --learn (the runner gives each stream its folder)")
     try:
         msgspec.convert({"strategy": strategy, **nested}, DecisionRoleParams)
     except msgspec.ValidationError as exc:

@@ -32,7 +32,8 @@ def run(*args: str, cwd=None) -> subprocess.CompletedProcess:
     (["--learn", "10", "--perception", "clean,kidsize"], "--learn: give one --perception"),
     (["--learn", "10", "--learn-eval-every", "-5"], "--learn-eval-every: expected a whole number >= 0"),
     (["--learn", "10", "--strategies", "qcbr:learning.policy.forget_below=2"], "policy.forget_below 2: Expected `float` <= 1.0"),
-    (["--strategies", "qcbr:learning.policy.min_uses=3"], "Object missing required field `folder`"),
+    (["--strategies", "qcbr:learning.policy.min_uses=3"], "learning.* needs learning.folder=DIR"),
+    (["--learn", "10", "--strategies", "qcbr:learning.policy.shot_weight=-1"], "policy.shot_weight -1: Expected `float` >= 0.0"),
 ])
 def test_a_bad_value_is_one_line_and_exit_2(tmp_path, args, says):
     done = run("--compose", str(MATCH), "--out", str(tmp_path / "out"), *args)

@@ -13,6 +13,8 @@ POST_XY = np.array([(x, y) for x, y, _ in GOALPOSTS])
 POST_SIDE = np.array([side for _, _, side in GOALPOSTS])
 MARGIN_M = 0.5  # robots may stand a little outside the lines
 _LEFT_POSTS, _RIGHT_POSTS = np.flatnonzero(POST_SIDE == 1), np.flatnonzero(POST_SIDE == -1)
+_ALL_POSTS = np.arange(len(POST_XY))
+_POST_X, _POST_Y = POST_XY[:, 0].copy(), POST_XY[:, 1].copy()
 
 
 def log_likelihood(particles: np.ndarray, observed: np.ndarray, sides: np.ndarray,
@@ -37,22 +39,35 @@ def post_log_likelihoods(particles: np.ndarray, observed: np.ndarray, sides: np.
     """
     r_obs = np.hypot(observed[:, 0], observed[:, 1])  # (k,)
     b_obs = np.arctan2(observed[:, 1], observed[:, 0])
-    dx = POST_XY[None, :, 0] - particles[:, 0, None]  # (n, 4)
-    dy = POST_XY[None, :, 1] - particles[:, 1, None]
-    r_exp = np.hypot(dx, dy)
-    b_exp = np.arctan2(dy, dx) - particles[:, 2, None]
     sigma_r = range_sigma_ratio * r_obs + range_sigma_floor_m  # (k,)
     if sides.all():
-        candidates = np.where(sides[:, None] > 0, _LEFT_POSTS, _RIGHT_POSTS)  # (k, 2): of its side
-        er = (r_exp[:, candidates] - r_obs[None, :, None]) / sigma_r[None, :, None]  # (n, k, 2)
-        eb = wrap_array(b_exp[:, candidates] - b_obs[None, :, None]) / bearing_sigma_rad
+        # each post seen against the two of its side; when all are of one side (the usual
+        # frame), only those two are computed, and broadcast over the posts seen
+        one_side = _LEFT_POSTS if (sides > 0).all() else _RIGHT_POSTS if (sides < 0).all() else None
+        r_exp, b_exp = _expected(particles, _ALL_POSTS if one_side is None else one_side)
+        if one_side is None:
+            candidates = np.where(sides[:, None] > 0, _LEFT_POSTS, _RIGHT_POSTS)  # (k, 2)
+            r_exp, b_exp = r_exp[:, candidates], b_exp[:, candidates]  # (n, k, 2)
+        else:
+            r_exp, b_exp = r_exp[:, None, :], b_exp[:, None, :]  # (n, 1, 2)
+        er = (r_exp - r_obs[None, :, None]) / sigma_r[None, :, None]  # (n, k, 2)
+        eb = wrap_array(b_exp - b_obs[None, :, None]) / bearing_sigma_rad
         return (-0.5 * (er**2 + eb**2)).max(axis=2)
+    r_exp, b_exp = _expected(particles, _ALL_POSTS)
     er = (r_exp[:, None, :] - r_obs[None, :, None]) / sigma_r[None, :, None]  # (n, k, 4)
     eb = wrap_array(b_exp[:, None, :] - b_obs[None, :, None]) / bearing_sigma_rad
     ll = -0.5 * (er**2 + eb**2)
     allowed = (sides[:, None] == 0) | (sides[:, None] == POST_SIDE[None, :])  # (k, 4)
     ll = np.where(allowed[None, :, :], ll, -np.inf)
     return ll.max(axis=2)
+
+
+def _expected(particles: np.ndarray, posts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per particle and map post of ``posts`` (indices into :data:`POST_XY`), ``(n, len(posts))``:
+    the range and the bearing (unwrapped) at which the particle would see it."""
+    dx = _POST_X[posts][None, :] - particles[:, 0, None]
+    dy = _POST_Y[posts][None, :] - particles[:, 1, None]
+    return np.hypot(dx, dy), np.arctan2(dy, dx) - particles[:, 2, None]
 
 
 def poses_explaining(rng: np.random.Generator, count: int, observed: np.ndarray, sides: np.ndarray,

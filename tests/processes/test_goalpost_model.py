@@ -1,5 +1,6 @@
-"""The goalpost sensor model: scoring each observed post against its own side's posts only gives,
-to the bit, what scoring all four and masking the others gives."""
+"""The goalpost sensor model: scoring each observed post against its own side's posts only (and
+computing only those when every post seen is of one side) gives, to the bit, what scoring all
+four and masking the others gives."""
 
 from __future__ import annotations
 
@@ -30,14 +31,18 @@ def masked(particles, observed, sides, range_sigma_ratio, range_sigma_floor_m, b
     return np.where(allowed[None, :, :], ll, -np.inf).max(axis=2).sum(axis=1)
 
 
-@given(st.integers(0, 2**32 - 1), st.integers(1, 600), st.integers(1, 4), st.booleans())
-def test_scoring_against_a_sides_own_posts_is_bit_identical_to_masking(seed, n, k, unknown) -> None:
+@given(st.integers(0, 2**32 - 1), st.integers(1, 600), st.integers(1, 7),
+       st.sampled_from(["mixed", "left", "right", "unknown"]))
+def test_scoring_against_a_sides_own_posts_is_bit_identical_to_masking(seed, n, k, seen) -> None:
+    """Every kind of frame: posts of both sides, of one side only (only that side's two posts
+    are computed), and one unidentified post among them; more posts than the four a frame
+    can hold, as false positives make."""
     rng = np.random.default_rng(seed)
     particles = np.column_stack([rng.uniform(-5, 5, n), rng.uniform(-3.5, 3.5, n),
                                  rng.uniform(-math.pi, math.pi, n)])
     observed = rng.uniform(-6, 6, (k, 2))
-    sides = rng.choice([-1, 1], k)
-    if unknown:
+    sides = {"left": np.ones(k, dtype=int), "right": -np.ones(k, dtype=int)}.get(seen, rng.choice([-1, 1], k))
+    if seen == "unknown":
         sides[rng.integers(0, k)] = 0
     got = log_likelihood(particles, observed, sides, *SIGMAS)
     assert got.tobytes() == masked(particles, observed, sides, *SIGMAS).tobytes()

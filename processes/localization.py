@@ -33,16 +33,13 @@ from cross.messages import Imu, Odometry, Percepts, Pose, Referee
 from cross import keys
 from cross.role import Input, OnTick, Output, Role, RoleContext, same_tick
 from cross.role_process import main
+from processes.estimate_grid import EstimateGrid
 from processes.field import HALF_LENGTH_M, HALF_WIDTH_M, relative_motion, wrap_array
-from processes.goalpost_model import MARGIN_M, log_likelihood, post_log_likelihoods, poses_explaining
+from processes.goalpost_model import log_likelihood, post_log_likelihoods, poses_explaining
 from processes.kld import kld_count
 from processes.localization_params import LocalizationParams
 from processes.localization_robust import OutlierGate, guided_poses, heading_log_weight, paired_sides, seen_from_now
 from processes.roles import params_of
-
-# The 3 x 3 block sums of the estimate's grid add the cells in this order after the first two
-# ((-1, -1), (-1, 0)): always the same order, so the same particles give the same estimate.
-_BLOCK_REST = tuple((dx, dy) for dx in (-1, 0, 1) for dy in (-1, 0, 1))[2:]
 
 
 class Localization:
@@ -59,14 +56,7 @@ class Localization:
     def __init__(self, team: str, robot: int, params: LocalizationParams | None = None) -> None:
         self.team, self.robot = team, robot
         self.p = params or LocalizationParams()
-        # The estimate's grid: cells of cluster_radius_m over the field and its margin, with an
-        # empty border cell all around.
-        cell = self.p.cluster_radius_m
-        self._grid_x0 = -HALF_LENGTH_M - MARGIN_M - cell
-        self._grid_y0 = -HALF_WIDTH_M - MARGIN_M - cell
-        self._grid_shape = (int(math.ceil(-2 * self._grid_x0 / cell)) + 1,
-                            int(math.ceil(-2 * self._grid_y0 / cell)) + 1)
-        self._inv_cell = 1.0 / cell
+        self._grid = EstimateGrid(self.p.cluster_radius_m)
         self._kld_z = NormalDist().inv_cdf(1.0 - self.p.kld_delta)
         self.reset(0)
 
@@ -95,6 +85,8 @@ class Localization:
         self.imu_yaw: float | None = None
         self.gate = OutlierGate(self.p.outlier_gate_sigma, self.p.outlier_patience)
         self.odometry_at: dict[int, tuple[float, float, float]] = {}  # by tick, with camera_latency_ticks
+        self._trig_key: bytes | None = None  # the headings of _trig (see _cos_sin)
+        self._trig: tuple[np.ndarray, np.ndarray] = (np.empty(0), np.empty(0))
 
     def step(
         self,
@@ -163,10 +155,20 @@ class Localization:
         ndy = dy + sigma_m * noise[1]
         ndt = dtheta + sigma_rad * noise[2]
         theta = self.particles[:, 2]
-        c, s = np.cos(theta), np.sin(theta)
+        c, s = self._cos_sin(theta)
         self.particles[:, 0] += c * ndx - s * ndy
         self.particles[:, 1] += s * ndx + c * ndy
         self.particles[:, 2] = wrap_array(theta + ndt)
+
+    def _cos_sin(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``np.cos(theta), np.sin(theta)`` of the particles' headings, kept from the last call
+        while the headings are the same: the estimate ends a step with them and the next
+        motion update starts from them. Compared by value, so no change of the particles,
+        wherever it is made, can be missed."""
+        key = theta.tobytes()
+        if key != self._trig_key:
+            self._trig_key, self._trig = key, (np.cos(theta), np.sin(theta))
+        return self._trig
 
     def field_heading(self) -> float | None:
         """The heading the IMU's yaw gives in the field frame, if the trial began at a placement."""
@@ -266,27 +268,13 @@ class Localization:
         # on 500 particles, is what costs).
         pts, w = self.particles, self.weights
         xs, ys = pts[:, 0], pts[:, 1]
-        nx, ny = self._grid_shape
-        ix = ((xs - self._grid_x0) * self._inv_cell).astype(np.intp)
-        iy = ((ys - self._grid_y0) * self._inv_cell).astype(np.intp)
-        np.minimum(np.maximum(ix, 1, out=ix), nx - 2, out=ix)
-        np.minimum(np.maximum(iy, 1, out=iy), ny - 2, out=iy)
-        cells = ix * ny + iy
-        grid = np.bincount(cells, weights=w, minlength=nx * ny).reshape(nx, ny)
-        # the border cells are empty (indices clipped to 1 .. n-2), so the 3 x 3 sums need no padding
-        block = grid[:-2, :-2] + grid[:-2, 1:-1]
-        for dx, dy in _BLOCK_REST:
-            block += grid[1 + dx:nx - 1 + dx, 1 + dy:ny - 1 + dy]
-        bx, by = divmod(int(np.argmax(block)), ny - 2)
-        member = np.zeros((nx, ny), dtype=bool)
-        member[bx:bx + 3, by:by + 3] = True  # the block's cells
-        in_block = member.ravel()[cells]
+        in_block = self._grid.densest_block(xs, ys, w)
         cx, cy = (w * in_block) @ pts[:, :2] / max(float(w @ in_block), 1e-300)
         cell = self.p.cluster_radius_m
         wm = w * (((xs - cx) ** 2 + (ys - cy) ** 2) <= cell * cell)
         total = float(wm.sum())
         wm = wm / total if total > 0 else w
-        sin, cos = np.sin(pts[:, 2]), np.cos(pts[:, 2])
+        cos, sin = self._cos_sin(pts[:, 2])
         x, y = float(wm @ xs), float(wm @ ys)
         theta = math.atan2(float(wm @ sin), float(wm @ cos))
 

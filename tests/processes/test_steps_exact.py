@@ -1,6 +1,8 @@
 """The cheaper localization and vision steps give, to the bit, what the steps as first written
-gave (copied below from commit 68fe839): the same floats from the same inputs and the same
-random draws, so seeded trials replay (the frozen trials check it end to end)."""
+gave (copied below from commit 68fe839; the estimate's block sums and membership by lookup, and
+the headings' cosines and sines kept for the next motion update, came later): the same floats
+from the same inputs and the same random draws, so seeded trials replay (the frozen trials
+check it end to end)."""
 
 from __future__ import annotations
 
@@ -20,7 +22,7 @@ seeds = st.integers(0, 2**32 - 1)
 def reference_estimate(loc: Localization) -> tuple[float, ...]:
     pts, w, cell = loc.particles, loc.weights, loc.p.cluster_radius_m
     xs, ys = pts[:, 0], pts[:, 1]
-    nx, ny = loc._grid_shape
+    nx, ny = loc._grid.shape
     x0, y0 = -4.5 - 0.5 - cell, -3.0 - 0.5 - cell
     ix = ((xs - x0) * (1.0 / cell)).astype(np.intp)
     iy = ((ys - y0) * (1.0 / cell)).astype(np.intp)
@@ -88,6 +90,28 @@ def test_the_motion_update_is_bit_identical(seed: int, n: int, move) -> None:
     loc._motion_update(Odometry(tick=1, x_m=now[0], y_m=now[1], theta_rad=now[2]))
     reference_motion(ref, before, now)
     assert loc.particles.tobytes() == ref.particles.tobytes()
+
+
+@given(seeds, st.integers(1, 30))
+def test_a_run_of_estimates_and_motion_updates_is_bit_identical(seed: int, steps: int) -> None:
+    """The motion update starts from the headings' cosines and sines the estimate kept: after
+    any change of the headings (here one made from outside, in place), they are computed again."""
+    rng = np.random.default_rng(seed)
+    fast, slow = cloud(seed, 300, 0.3), cloud(seed, 300, 0.3)
+    fast.rng, slow.rng = np.random.default_rng(seed), np.random.default_rng(seed)
+    before = (0.1, -0.2, 0.3)
+    for _ in range(steps):
+        now = tuple(float(v) for v in np.add(before, rng.normal(0.0, (0.02, 0.02, 0.1))))
+        fast.last_odometry = before
+        fast._motion_update(Odometry(tick=1, x_m=now[0], y_m=now[1], theta_rad=now[2]))
+        reference_motion(slow, before, now)
+        before = now
+        if rng.random() < 0.3:
+            for loc in (fast, slow):
+                loc.particles[::7, 2] += 0.01
+        pose = fast.estimate()
+        assert (pose.x_m, pose.y_m, pose.theta_rad, pose.spread_m, pose.spread_rad) == reference_estimate(slow)
+        assert fast.particles.tobytes() == slow.particles.tobytes()
 
 
 class ReferenceBallFilter(BallFilter):

@@ -85,10 +85,8 @@ class BallFilter:
             return
         dx, dy, dtheta = ego
         c, s = math.cos(-dtheta), math.sin(-dtheta)
-        rot = np.array([[c, -s], [s, c]])
-        turn = np.zeros((4, 4))
-        turn[:2, :2] = rot
-        turn[2:, 2:] = rot
+        turn = np.array([[c, -s, 0.0, 0.0], [s, c, 0.0, 0.0], [0.0, 0.0, c, -s], [0.0, 0.0, s, c]])
+        rot = turn[:2, :2]
         x = self.state.copy()
         x[:2] = rot @ (x[:2] - np.array([dx, dy]))
         x[2:] = rot @ x[2:]
@@ -106,7 +104,7 @@ class BallFilter:
         sb = self.p.bearing_sigma_rad
         c, s = math.cos(bearing_rad), math.sin(bearing_rad)
         jac = np.array([[c, -distance_m * s], [s, distance_m * c]])
-        return z, jac @ np.diag([sd**2, sb**2]) @ jac.T
+        return z, jac @ np.array([[sd**2, 0.0], [0.0, sb**2]]) @ jac.T
 
     def gate(self, z: np.ndarray, r: np.ndarray) -> float:
         """The squared Mahalanobis distance of a measurement from the track (inf without one)."""
@@ -206,7 +204,7 @@ class Vision:
             return
         measured = [self.ball.measurement(d.bearing_rad + pan_rad, d.distance_m) for d in balls]
         gates = [self.ball.gate(z, r) for z, r in measured]
-        best = int(np.argmin(gates))
+        best = 0 if len(gates) == 1 else int(np.argmin(gates))
         if self.ball.state is not None and gates[best] > self.p.gate_chi2:
             self.misses += 1
             if self.misses < self.p.reinit_after_misses:

@@ -12,7 +12,7 @@ import numpy as np
 from hypothesis import given, strategies as st
 
 from cross.messages import Odometry
-from processes.field import relative_motion, wrap_array
+from processes.field import polar_to_xy, relative_motion, wrap_array
 from processes.localization import Localization
 from processes.vision import BallFilter, VisionParams
 
@@ -137,6 +137,13 @@ class ReferenceBallFilter(BallFilter):
         self.state = f @ x
         self.cov = f @ cov @ f.T + g @ g.T * self.p.accel_sigma_mps2**2
 
+    def measurement(self, bearing_rad, distance_m):
+        z = np.array(polar_to_xy(bearing_rad, distance_m))
+        sd = self.p.range_sigma_ratio * distance_m + self.p.range_sigma_floor_m
+        c, s = math.cos(bearing_rad), math.sin(bearing_rad)
+        jac = np.array([[c, -distance_m * s], [s, distance_m * c]])
+        return z, jac @ np.diag([sd**2, self.p.bearing_sigma_rad**2]) @ jac.T
+
     def update(self, z, r):
         if self.state is None:
             return super().update(z, r)
@@ -164,3 +171,10 @@ def test_the_ball_filter_is_bit_identical(seed: int, frames: int) -> None:
         assert (fast.state is None) == (slow.state is None)
         if fast.state is not None:
             assert fast.state.tobytes() == slow.state.tobytes() and fast.cov.tobytes() == slow.cov.tobytes()
+
+
+@given(st.floats(-4.0, 4.0), st.floats(0.0, 9.0))
+def test_the_ball_measurement_is_bit_identical(bearing: float, distance: float) -> None:
+    (z, r), (z_ref, r_ref) = (f.measurement(bearing, distance)
+                              for f in (BallFilter(VisionParams()), ReferenceBallFilter(VisionParams())))
+    assert z.tobytes() == z_ref.tobytes() and r.tobytes() == r_ref.tobytes()

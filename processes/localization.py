@@ -154,10 +154,10 @@ class Localization:
         ndx = dx + sigma_m * noise[0]
         ndy = dy + sigma_m * noise[1]
         ndt = dtheta + sigma_rad * noise[2]
-        theta = self.particles[:, 2]
+        x, y, theta = self.particles[:, 0], self.particles[:, 1], self.particles[:, 2]
         c, s = self._cos_sin(theta)
-        self.particles[:, 0] += c * ndx - s * ndy
-        self.particles[:, 1] += s * ndx + c * ndy
+        x += c * ndx - s * ndy  # in place, through the views
+        y += s * ndx + c * ndy
         self.particles[:, 2] = wrap_array(theta + ndt)
 
     def _cos_sin(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

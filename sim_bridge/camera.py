@@ -87,9 +87,8 @@ def _candidates(viewers: Sequence[Viewer], targets: Sequence[Target], range_scal
     """Every (viewer, target) in view and range, viewer by viewer, vectorised over all pairs."""
     if not viewers or not targets:
         return []
-    # one array each, read by column (a body id is a small integer, exact as a float)
-    vx, vy, heading, vbody = np.array([(v.x_m, v.y_m, v.heading_rad, v.body) for v in viewers]).T
-    tx, ty, reach, tbody = np.array([(t.x_m, t.y_m, CAMERA_RANGE_M[t.kind], t.body) for t in targets]).T
+    vx, vy, heading, vbody = (np.array(column) for column in zip(*((v.x_m, v.y_m, v.heading_rad, v.body) for v in viewers)))
+    tx, ty, reach, tbody = (np.array(column) for column in zip(*((t.x_m, t.y_m, CAMERA_RANGE_M[t.kind], t.body) for t in targets)))
     if range_scale != 1.0:
         reach = reach * range_scale
     dx, dy = tx[None, :] - vx[:, None], ty[None, :] - vy[:, None]
@@ -97,9 +96,8 @@ def _candidates(viewers: Sequence[Viewer], targets: Sequence[Target], range_scal
     bearing = (np.arctan2(dy, dx) - heading[:, None] + math.pi) % (2 * math.pi) - math.pi
     visible = ((distance > 1e-6) & (distance <= reach[None, :]) & (np.abs(bearing) <= CAMERA_HALF_FOV_RAD)
                & (tbody[None, :] != vbody[:, None]))
-    rows, columns = np.nonzero(visible)
-    return [_Candidate(i, targets[j], d, b) for i, j, d, b in zip(
-        rows.tolist(), columns.tolist(), distance[rows, columns].tolist(), bearing[rows, columns].tolist())]
+    return [_Candidate(int(i), targets[j], float(distance[i, j]), float(bearing[i, j]))
+            for i, j in zip(*np.nonzero(visible))]
 
 
 def _ray(viewer: Viewer, target: Target, distance_m: float) -> tuple[Point, Point]:

@@ -91,7 +91,6 @@ class Trial:
         self._frames = FramePipeline(self.perception, first_tick)
         self._joints: dict[int, list[float]] = {}
         self._posts: list[tuple[float, float]] = []
-        self._post_targets: list[camera.Target] = []
         self._contacts: set[tuple[int, int]] = set()
         self._referee = TrialReferee(scenario.attacking_team, scenario.time_limit_s)
         self._placements = [_nominal(p) for p in scenario.robots if p.key not in absent]
@@ -131,9 +130,6 @@ class Trial:
         for robot in self.robots:
             self._pose_joints(robot)
         self._posts = [(post.x_m, post.y_m) for post in world.goalposts]
-        identified = self.perception.posts_identified  # the posts stand still: their targets once a trial
-        self._post_targets = [camera.Target("goalpost", post.body, post.x_m, post.y_m, GOALPOST_AIM_Z_M,
-                                            side=post.side if identified else 0) for post in world.goalposts]
         self._contacts = set()
         self._frames = FramePipeline(self.perception, self.first_tick)
         self._referee = TrialReferee(scenario.attacking_team, scenario.time_limit_s)
@@ -266,7 +262,11 @@ class Trial:
                     robot.y_m + reach * math.sin(robot.theta_rad), FALLEN_HEIGHT_M, team=robot.team))
             else:
                 targets.append(camera.Target("robot", robot.body, robot.x_m, robot.y_m, ROBOT_AIM_Z_M, team=robot.team))
-        return targets + self._post_targets
+        identified = self.perception.posts_identified
+        targets += [camera.Target("goalpost", post.body, post.x_m, post.y_m, GOALPOST_AIM_Z_M,
+                                  side=post.side if identified else 0)
+                    for post in world.goalposts]
+        return targets
 
     def _observe(self, state: str) -> Observation:
         world = self.world

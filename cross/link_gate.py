@@ -23,15 +23,34 @@ each link its own socket, and the team hub tells links apart by their address).
 from __future__ import annotations
 
 import contextlib
+import logging
 import selectors
 import socket
 import threading
 import time
 from collections.abc import Iterator
+from dataclasses import dataclass, field
 
 _DATAGRAM_BYTES = 65536
 _IDLE_FLOW_S = 60.0  # an upstream socket no datagram crossed for this long belongs to a dead link
 _POLL_S = 0.2
+_TRAIL = 8  # the first datagrams of a link kept to say how its handshake went
+# zenoh's transport message ids (zenoh_protocol::transport::id); a UDP datagram starts with one
+# (no length prefix, and no batch header without compression), the A flag marking an answer
+_KINDS = {0: "oam", 1: "init", 2: "open", 3: "close", 4: "keep-alive", 5: "frame", 6: "fragment", 7: "join"}
+_ACK = 0x20
+_log = logging.getLogger("cross.link_gate")
+
+
+def kind_of(datagram: bytes) -> str:
+    """What the first zenoh transport message of a UDP link's ``datagram`` is: ``init-syn``,
+    ``init-ack``, ``open-syn``, ``open-ack``, ``close``, ``frame``, ..."""
+    if not datagram:
+        return "empty"
+    kind = _KINDS.get(datagram[0] & 0x1F, f"id-{datagram[0] & 0x1F}")
+    if kind in ("init", "open"):
+        kind += "-ack" if datagram[0] & _ACK else "-syn"
+    return kind
 
 
 def _host_port(address: str) -> tuple[str, int]:
@@ -50,10 +69,27 @@ def _resolved(address: str) -> set[str]:
     return names
 
 
+@dataclass
+class _Flow:
+    """One local UDP link's way to the team hub: its own upstream socket, and what crossed it."""
+
+    upstream: socket.socket
+    started: float
+    last: float
+    trail: list[str] = field(default_factory=list)  # its first datagrams: "+0.20 <-init-ack"
+    close: bytes | None = None  # the Close zenoh sent on it: the link is gone on this side
+
+    def note(self, now: float, way: str, kind: str) -> None:
+        self.last = now
+        if len(self.trail) < _TRAIL:
+            self.trail.append(f"+{now - self.started:.2f} {way}{kind}")
+
+
 class UdpGate:
     """Relays datagrams between local UDP links (sent to ``port`` on loopback) and ``team``
     (``host:port``), both ways; a link not seen before is admitted only while ``admits`` (False
-    at the start), and its datagrams are dropped until then."""
+    at the start), and its datagrams are dropped until then. A link zenoh closed (it sent a
+    Close) passes nothing more down."""
 
     def __init__(self, team: str) -> None:
         self.team = team
@@ -62,61 +98,88 @@ class UdpGate:
         self.port: int = self._local.getsockname()[1]
         self.admits = False
         self.passed = self.dropped = 0
-        self._flows: dict[tuple, socket.socket] = {}  # local link's address -> its upstream socket
+        self._flows: dict[tuple, _Flow] = {}  # local link's address -> its way upstream
         self._owners: dict[socket.socket, tuple] = {}
-        self._last: dict[tuple, float] = {}
+        self._refused: set[tuple] = set()  # links told once that they wait for a TCP link
         self._selector = selectors.DefaultSelector()
         self._selector.register(self._local, selectors.EVENT_READ)
         self._stopping = threading.Event()
         self._thread = threading.Thread(target=self._run, name=f"udp-gate-{team}", daemon=True)
         self._thread.start()
 
-    def _upstream(self, link: tuple) -> socket.socket | None:
-        if (flow := self._flows.get(link)) is not None:
-            return flow
+    def _admitted(self, link: tuple, now: float) -> _Flow | None:
+        """A new way upstream for ``link``, if the gate admits new links and the team hub has a route."""
+        if not self.admits:
+            if link not in self._refused:
+                self._refused.add(link)
+                _log.info("udp link :%s to %s held: no TCP link there", link[1], self.team)
+            return None
+        self._refused.clear()
         host, port = _host_port(self.team)
         try:
             family, kind, proto, _, sockaddr = socket.getaddrinfo(host, port, type=socket.SOCK_DGRAM)[0]
-            flow = socket.socket(family, kind, proto)
-            flow.connect(sockaddr)  # the team hub's answers only, and no route is an error now
+            upstream = socket.socket(family, kind, proto)
+            upstream.connect(sockaddr)  # the team hub's answers only, and no route is an error now
         except OSError:
             return None
-        self._forget_idle(time.monotonic())
-        self._flows[link], self._owners[flow] = flow, link
-        self._selector.register(flow, selectors.EVENT_READ)
-        return flow
+        self._forget_idle(now)
+        self._flows[link], self._owners[upstream] = _Flow(upstream, now, now), link
+        self._selector.register(upstream, selectors.EVENT_READ)
+        return self._flows[link]
+
+    def _forget(self, link: tuple) -> None:
+        flow = self._flows.pop(link)
+        self._owners.pop(flow.upstream)
+        self._selector.unregister(flow.upstream)
+        flow.upstream.close()
 
     def _forget_idle(self, now: float) -> None:
-        for link in [k for k, at in self._last.items() if now - at > _IDLE_FLOW_S]:
-            self._last.pop(link)
-            if (flow := self._flows.pop(link, None)) is None:
-                continue
-            self._owners.pop(flow)
-            self._selector.unregister(flow)
-            flow.close()
+        for link in [k for k, flow in self._flows.items() if now - flow.last > _IDLE_FLOW_S]:
+            self._forget(link)
+
+    def _from_link(self, data: bytes, link: tuple, now: float) -> None:
+        """A datagram of a local link, sent on upstream if its link is (or may be) admitted."""
+        if (flow := self._flows.get(link)) is not None and flow.close is not None:
+            self._forget(link)  # a closed link's address speaking again: a new link
+            flow = None
+        if flow is None and (flow := self._admitted(link, now)) is None:
+            self.dropped += 1
+            return
+        kind = kind_of(data)
+        flow.note(now, "->", kind)
+        if kind == "close":
+            flow.close = data
+            _log.info("udp link :%s to %s closed by zenoh: %s", link[1], self.team, ", ".join(flow.trail))
+        self._send(flow.upstream.send, data)
+
+    def _from_team(self, data: bytes, flow: _Flow, link: tuple, now: float) -> None:
+        """A datagram of the team hub on ``link``'s way, passed down unless the link is closed."""
+        kind = kind_of(data)
+        flow.note(now, "<-", kind)
+        if kind == "open-ack":
+            _log.info("udp link :%s to %s opened: %s", link[1], self.team, ", ".join(flow.trail))
+        if flow.close is None:
+            self._send(lambda d: self._local.sendto(d, link), data)
+            return
+        self.dropped += 1  # the link is gone on this side
+
+    def _send(self, send, data: bytes) -> None:
+        try:
+            send(data)
+            self.passed += 1
+        except OSError:
+            self.dropped += 1  # no route while the network is down: a lost datagram
 
     def _relay(self, source: socket.socket) -> None:
         try:
             data, sender = source.recvfrom(_DATAGRAM_BYTES)
         except OSError:
             return  # e.g. the team hub's port unreachable: its next datagram says more
-        link = sender if source is self._local else self._owners.get(source)
+        now = time.monotonic()
         if source is self._local:
-            flow = self._flows.get(link) or (self._upstream(link) if self.admits else None)
-        else:
-            flow = source
-        if link is None or flow is None:
-            self.dropped += 1
-            return
-        self._last[link] = time.monotonic()
-        try:
-            if source is self._local:
-                flow.send(data)
-            else:
-                self._local.sendto(data, link)
-            self.passed += 1
-        except OSError:
-            self.dropped += 1  # no route while the network is down: a lost datagram
+            self._from_link(data, sender, now)
+        elif (link := self._owners.get(source)) is not None:
+            self._from_team(data, self._flows[link], link, now)
 
     def _run(self) -> None:
         while not self._stopping.is_set():
@@ -151,14 +214,18 @@ class Gates:
 
     def on_link(self, event) -> None:
         """A zenoh link event of the hub: a gate admits new links while a TCP link to its address is up."""
-        dst = str(event.link.dst)
+        dst, up = str(event.link.dst), "PUT" in str(event.kind)
         protocol, _, rest = dst.partition("/")
-        gate = self.gates.get(rest.split("?")[0]) if protocol == "tcp" else None
+        address = rest.split("?")[0]
+        gate = self.gates.get(address) if protocol == "tcp" else None
+        if protocol == "udp" and any(address == f"127.0.0.1:{g.port}" for g in self.gates.values()):
+            _log.info("zenoh udp link %s %s (through the gate)", event.link.src, "up" if up else "down")
         if gate is None:
             return
+        _log.info("zenoh tcp link %s to %s %s", event.link.src, address, "up" if up else "down")
         with self._lock:
             links = self._tcp_links[gate]
-            if "PUT" in str(event.kind):
+            if up:
                 links.add(str(event.link.src))
             else:
                 links.discard(str(event.link.src))

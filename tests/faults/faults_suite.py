@@ -397,6 +397,15 @@ def manager_kill(compose: Path, folder: Path, ledger: Ledger, match: Match) -> t
     return out, successor
 
 
+def _wall(monotonic_s: float) -> float:
+    """The wall-clock time of a ``time.monotonic()`` reading."""
+    return time.time() - (time.monotonic() - monotonic_s)
+
+
+def _utc(wall_s: float) -> str:
+    return f"{time.strftime('%H:%M:%S', time.gmtime(wall_s))}.{int(wall_s % 1 * 10)}"
+
+
 class TeamChannel:
     """The team channel as the simulator host hears it (``cross echo`` inside its namespace):
     (arrival time, robot, coordinator) per message."""
@@ -429,6 +438,10 @@ class TeamChannel:
         mine = [s for s in self.seen() if s[1] == robot]
         return mine[-1] if mine else None
 
+    def keep(self, path: Path) -> None:
+        """Each state's arrival (UTC), robot and coordinator, one a line (to read beside the hubs' logs)."""
+        path.write_text("".join(f"{_utc(_wall(at))}\t{robot}\t{coordinator}\n" for at, robot, coordinator, _ in self.seen()))
+
     def longest_silence_s(self, robot: int, since: float, cut: list[tuple[float, float]]) -> float:
         """The longest time ``robot`` was not heard after ``since``, leaving out the silences that
         overlap one of the ``cut`` windows of its own link (those are the link-down fault's)."""
@@ -440,7 +453,7 @@ class TeamChannel:
         gaps = [(b - a, a) for a, b in zip(times, times[1:])
                 if not any(a <= end and b >= start for start, end in cut)]
         gap, began = max(gaps, default=(math.inf, time.monotonic()))
-        return gap, time.time() - (time.monotonic() - began)
+        return gap, _wall(began)
 
 
 def deployment(net, folder: Path, cuts: int, udp: bool = False) -> tuple[list[FaultRecovery], Ledger]:
@@ -537,9 +550,12 @@ def deployment(net, folder: Path, cuts: int, udp: bool = False) -> tuple[list[Fa
         if code == 0 and last is not None and ledger.lost == 0:
             lossy.recovered = 1
             lossy.recovery_s.append(max(0.0, silence - baseline))
-        lossy.notes.append(f"longest silence {silence:.2f} s behind the relay (from "
-                           f"{time.strftime('%H:%M:%S', time.gmtime(began))}.{int(began % 1 * 10)} UTC), {baseline:.2f} s on a clean link; "
+        cuts_said = ", ".join(f"robot {2 if (a, b) in lossy_cuts else 1} {_utc(_wall(a))}-{_utc(_wall(b))}"
+                              for a, b in sorted(lossy_cuts + clean_cuts))
+        lossy.notes.append(f"longest silence {silence:.2f} s behind the relay (from {_utc(began)} UTC), "
+                           f"{baseline:.2f} s on a clean link; links cut (UTC): {cuts_said or 'none'}; "
                            f"match exit {code}, {len(ledger.counted)} trial(s): {sorted(ledger.counted.values())}")
+        team.keep(folder / "team-channel.tsv")
         return [takeover, rejoin, lossy], ledger
     finally:
         for proc in reversed(started):

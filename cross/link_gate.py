@@ -29,28 +29,14 @@ import socket
 import threading
 import time
 from collections.abc import Iterator
-from dataclasses import dataclass, field
+
+from cross import link_flow
 
 _DATAGRAM_BYTES = 65536
 _IDLE_FLOW_S = 60.0  # an upstream socket no datagram crossed for this long belongs to a dead link
-_POLL_S = 0.2
-_TRAIL = 8  # the first datagrams of a link kept to say how its handshake went
-# zenoh's transport message ids (zenoh_protocol::transport::id); a UDP datagram starts with one
-# (no length prefix, and no batch header without compression), the A flag marking an answer
-_KINDS = {0: "oam", 1: "init", 2: "open", 3: "close", 4: "keep-alive", 5: "frame", 6: "fragment", 7: "join"}
-_ACK = 0x20
+_POLL_S = 0.05  # how soon a held init-syn or an overdue handshake datagram is sent
+_HOLD_S = 0.5  # a held init-syn released later than this would be answered after zenoh gave up
 _log = logging.getLogger("cross.link_gate")
-
-
-def kind_of(datagram: bytes) -> str:
-    """What the first zenoh transport message of a UDP link's ``datagram`` is: ``init-syn``,
-    ``init-ack``, ``open-syn``, ``open-ack``, ``close``, ``frame``, ..."""
-    if not datagram:
-        return "empty"
-    kind = _KINDS.get(datagram[0] & 0x1F, f"id-{datagram[0] & 0x1F}")
-    if kind in ("init", "open"):
-        kind += "-ack" if datagram[0] & _ACK else "-syn"
-    return kind
 
 
 def _host_port(address: str) -> tuple[str, int]:
@@ -69,27 +55,12 @@ def _resolved(address: str) -> set[str]:
     return names
 
 
-@dataclass
-class _Flow:
-    """One local UDP link's way to the team hub: its own upstream socket, and what crossed it."""
-
-    upstream: socket.socket
-    started: float
-    last: float
-    trail: list[str] = field(default_factory=list)  # its first datagrams: "+0.20 <-init-ack"
-    close: bytes | None = None  # the Close zenoh sent on it: the link is gone on this side
-
-    def note(self, now: float, way: str, kind: str) -> None:
-        self.last = now
-        if len(self.trail) < _TRAIL:
-            self.trail.append(f"+{now - self.started:.2f} {way}{kind}")
-
-
 class UdpGate:
     """Relays datagrams between local UDP links (sent to ``port`` on loopback) and ``team``
     (``host:port``), both ways; a link not seen before is admitted only while ``admits`` (False
-    at the start), and its datagrams are dropped until then. A link zenoh closed (it sent a
-    Close) passes nothing more down."""
+    at the start). Until then its datagrams are dropped, but for its init-syn: held, and sent
+    when the gate admits new links within ``_HOLD_S``, so that the first try after the TCP link
+    comes back is not lost at the gate. What the gate repairs of a handshake: :mod:`cross.link_flow`."""
 
     def __init__(self, team: str) -> None:
         self.team = team
@@ -98,23 +69,17 @@ class UdpGate:
         self.port: int = self._local.getsockname()[1]
         self.admits = False
         self.passed = self.dropped = 0
-        self._flows: dict[tuple, _Flow] = {}  # local link's address -> its way upstream
+        self._flows: dict[tuple, link_flow.Flow] = {}  # local link's address -> its way upstream
         self._owners: dict[socket.socket, tuple] = {}
-        self._refused: set[tuple] = set()  # links told once that they wait for a TCP link
+        self._held: tuple[tuple, bytes, float] | None = None  # the latest init-syn no TCP link let pass
         self._selector = selectors.DefaultSelector()
         self._selector.register(self._local, selectors.EVENT_READ)
         self._stopping = threading.Event()
         self._thread = threading.Thread(target=self._run, name=f"udp-gate-{team}", daemon=True)
         self._thread.start()
 
-    def _admitted(self, link: tuple, now: float) -> _Flow | None:
-        """A new way upstream for ``link``, if the gate admits new links and the team hub has a route."""
-        if not self.admits:
-            if link not in self._refused:
-                self._refused.add(link)
-                _log.info("udp link :%s to %s held: no TCP link there", link[1], self.team)
-            return None
-        self._refused.clear()
+    def _upstream(self, link: tuple) -> socket.socket | None:
+        """A new socket to the team hub for ``link``, or None without a route."""
         host, port = _host_port(self.team)
         try:
             family, kind, proto, _, sockaddr = socket.getaddrinfo(host, port, type=socket.SOCK_DGRAM)[0]
@@ -122,16 +87,29 @@ class UdpGate:
             upstream.connect(sockaddr)  # the team hub's answers only, and no route is an error now
         except OSError:
             return None
-        self._forget_idle(now)
-        self._flows[link], self._owners[upstream] = _Flow(upstream, now, now), link
+        self._owners[upstream] = link
         self._selector.register(upstream, selectors.EVENT_READ)
+        return upstream
+
+    def _admitted(self, link: tuple, now: float) -> link_flow.Flow | None:
+        """A new way upstream for ``link``, if the gate admits new links and the team hub has a route."""
+        if not self.admits or (upstream := self._upstream(link)) is None:
+            return None
+        self._forget_idle(now)
+        for old, flow in self._flows.items():
+            if flow.phase in ("init", "opening", "answered") and flow.trail[-1] != "gave up":
+                # zenoh tries one link at a time: a new one means it gave up on this one unanswered
+                _log.info("udp link :%s to %s never opened: %s", old[1], self.team, ", ".join(flow.trail))
+                flow.trail.append("gave up")
+        _log.info("udp link :%s to %s admitted", link[1], self.team)
+        self._flows[link] = link_flow.Flow(upstream, lambda: self._upstream(link), now)
         return self._flows[link]
 
     def _forget(self, link: tuple) -> None:
-        flow = self._flows.pop(link)
-        self._owners.pop(flow.upstream)
-        self._selector.unregister(flow.upstream)
-        flow.upstream.close()
+        for upstream in self._flows.pop(link).spares:
+            self._owners.pop(upstream)
+            self._selector.unregister(upstream)
+            upstream.close()
 
     def _forget_idle(self, now: float) -> None:
         for link in [k for k, flow in self._flows.items() if now - flow.last > _IDLE_FLOW_S]:
@@ -139,29 +117,39 @@ class UdpGate:
 
     def _from_link(self, data: bytes, link: tuple, now: float) -> None:
         """A datagram of a local link, sent on upstream if its link is (or may be) admitted."""
-        if (flow := self._flows.get(link)) is not None and flow.close is not None:
+        if (flow := self._flows.get(link)) is not None and flow.phase == "closed":
             self._forget(link)  # a closed link's address speaking again: a new link
             flow = None
         if flow is None and (flow := self._admitted(link, now)) is None:
             self.dropped += 1
+            if not self.admits and link_flow.kind_of(data) == "init-syn":
+                if self._held is None or self._held[0] != link:
+                    _log.info("udp link :%s to %s held: no TCP link there", link[1], self.team)
+                self._held = (link, data, now)
             return
-        kind = kind_of(data)
-        flow.note(now, "->", kind)
-        if kind == "close":
-            flow.close = data
+        self._send_up(flow.from_link(data, now))
+        if flow.phase == "closed":
             _log.info("udp link :%s to %s closed by zenoh: %s", link[1], self.team, ", ".join(flow.trail))
-        self._send(flow.upstream.send, data)
 
-    def _from_team(self, data: bytes, flow: _Flow, link: tuple, now: float) -> None:
-        """A datagram of the team hub on ``link``'s way, passed down unless the link is closed."""
-        kind = kind_of(data)
-        flow.note(now, "<-", kind)
-        if kind == "open-ack":
-            _log.info("udp link :%s to %s opened: %s", link[1], self.team, ", ".join(flow.trail))
-        if flow.close is None:
+    def _from_team(self, source: socket.socket, data: bytes, now: float) -> None:
+        """A datagram of the team hub, passed down to its link unless the link is closed."""
+        link = self._owners[source]
+        flow = self._flows[link]
+        down, up = flow.from_team(source, data, now)
+        if down:
             self._send(lambda d: self._local.sendto(d, link), data)
-            return
-        self.dropped += 1  # the link is gone on this side
+            if link_flow.kind_of(data) == "open-ack":
+                _log.info("udp link :%s to %s opened: %s", link[1], self.team, ", ".join(flow.trail))
+        else:
+            self.dropped += 1
+        if up:
+            _log.info("udp link :%s to %s: the team hub still sends on it, its Close sent again (%d)",
+                      link[1], self.team, flow.close_repeats)
+        self._send_up(up)
+
+    def _send_up(self, sends: list[link_flow.Send]) -> None:
+        for upstream, data in sends:
+            self._send(upstream.send, data)
 
     def _send(self, send, data: bytes) -> None:
         try:
@@ -178,20 +166,32 @@ class UdpGate:
         now = time.monotonic()
         if source is self._local:
             self._from_link(data, sender, now)
-        elif (link := self._owners.get(source)) is not None:
-            self._from_team(data, self._flows[link], link, now)
+        elif source in self._owners:
+            self._from_team(source, data, now)
+
+    def _tick(self, now: float) -> None:
+        """The held init-syn released once the gate admits, and overdue handshake datagrams sent again."""
+        if self._held is not None and self.admits:
+            link, data, at = self._held
+            self._held = None
+            if now - at <= _HOLD_S and link not in self._flows:
+                _log.info("udp link :%s to %s released after %.2f s", link[1], self.team, now - at)
+                self._from_link(data, link, now)
+        for flow in list(self._flows.values()):
+            self._send_up(flow.due(now))
 
     def _run(self) -> None:
         while not self._stopping.is_set():
             for key, _ in self._selector.select(_POLL_S):
                 self._relay(key.fileobj)
+            self._tick(time.monotonic())
 
     def close(self) -> None:
         """Stop relaying and release the sockets."""
         self._stopping.set()
         self._thread.join(timeout=5)
-        for flow in [self._local, *self._owners]:
-            flow.close()
+        for upstream in [self._local, *self._owners]:
+            upstream.close()
         self._selector.close()
 
 

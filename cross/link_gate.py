@@ -36,6 +36,7 @@ _DATAGRAM_BYTES = 65536
 _IDLE_FLOW_S = 60.0  # an upstream socket no datagram crossed for this long belongs to a dead link
 _POLL_S = 0.05  # how soon a held init-syn or an overdue handshake datagram is sent
 _HOLD_S = 0.5  # a held init-syn released later than this would be answered after zenoh gave up
+_LINK_CLOSE = bytes([0x03, 0x00])  # zenoh's Close of one link (not its session), reason "generic"
 _log = logging.getLogger("cross.link_gate")
 
 
@@ -59,8 +60,8 @@ class UdpGate:
     """Relays datagrams between local UDP links (sent to ``port`` on loopback) and ``team``
     (``host:port``), both ways; a link not seen before is admitted only while ``admits`` (False
     at the start). Until then its datagrams are dropped, but for its init-syn: held, and sent
-    when the gate admits new links within ``_HOLD_S``, so that the first try after the TCP link
-    comes back is not lost at the gate. What the gate repairs of a handshake: :mod:`cross.link_flow`."""
+    when the gate admits new links within ``_HOLD_S`` (else the link is told to close, and zenoh
+    tries anew), so that the first try after the TCP link comes back is not lost at the gate. What the gate repairs of a handshake: :mod:`cross.link_flow`."""
 
     def __init__(self, team: str) -> None:
         self.team = team
@@ -120,6 +121,9 @@ class UdpGate:
         if (flow := self._flows.get(link)) is not None and flow.phase == "closed":
             self._forget(link)  # a closed link's address speaking again: a new link
             flow = None
+        if flow is None and link_flow.kind_of(data) == "close":
+            self.dropped += 1  # a link the gate never let through gives up: nothing to tell upstream
+            return
         if flow is None and (flow := self._admitted(link, now)) is None:
             self.dropped += 1
             if not self.admits and link_flow.kind_of(data) == "init-syn":
@@ -174,9 +178,16 @@ class UdpGate:
         if self._held is not None and self.admits:
             link, data, at = self._held
             self._held = None
-            if now - at <= _HOLD_S and link not in self._flows:
+            if link in self._flows:
+                pass  # it spoke again once the gate admitted, and went through
+            elif now - at <= _HOLD_S:
                 _log.info("udp link :%s to %s released after %.2f s", link[1], self.team, now - at)
                 self._from_link(data, link, now)
+            else:
+                # too late to be answered in time: told to give up, zenoh tries anew (within its
+                # retry period, half a second) instead of waiting out the rest of its second
+                _log.info("udp link :%s to %s held %.2f s: told to try anew", link[1], self.team, now - at)
+                self._send(lambda d: self._local.sendto(d, link), _LINK_CLOSE)
         for flow in list(self._flows.values()):
             self._send_up(flow.due(now))
 

@@ -17,7 +17,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from cross import compose, link_gate, links
+from cross import compose, link_flow, link_gate, links
 from cross.config import SessionConfig, from_env, to_env
 from cross.session import open_session
 from cross_harness import child_env
@@ -284,3 +284,110 @@ def test_only_a_udp_endpoint_paired_with_a_tcp_one_is_gated():
         assert gates.endpoints[0] == f"udp/127.0.0.1:{gate.port}?rel=0" and len(set(gates.gates.values())) == 1
     finally:
         gates.close()
+
+
+# zenoh transport messages as the gate tells them apart: by their first byte (cross.link_flow)
+INIT_SYN, INIT_ACK, OPEN_SYN, OPEN_ACK, CLOSE, FRAME = b"\x01syn", b"\x21ack", b"\x02syn", b"\x22ack", b"\x03\x00", b"\x05data"
+
+
+def _received(sock: socket.socket, timeout_s: float) -> list[tuple[bytes, tuple]]:
+    """Every datagram ``sock`` gets within ``timeout_s``."""
+    out, deadline = [], time.monotonic() + timeout_s
+    while True:
+        sock.settimeout(max(deadline - time.monotonic(), 0.001))
+        try:
+            out.append(sock.recvfrom(100))
+        except TimeoutError:
+            return out
+
+
+@pytest.fixture
+def gate_and_ends():
+    """A gate to a fake team hub (``team``) and a fake local link (``link``), both UDP sockets."""
+    with socket.socket(type=socket.SOCK_DGRAM) as team, socket.socket(type=socket.SOCK_DGRAM) as link:
+        team.bind(("127.0.0.1", 0))
+        gate = link_gate.UdpGate("127.0.0.1:{}".format(team.getsockname()[1]))
+        try:
+            yield gate, team, link
+        finally:
+            gate.close()
+
+
+@pytest.mark.parametrize("datagram, kind", [(INIT_SYN, "init-syn"), (INIT_ACK, "init-ack"), (OPEN_SYN, "open-syn"),
+                                            (OPEN_ACK, "open-ack"), (CLOSE, "close"), (FRAME, "frame"), (b"", "empty")])
+def test_the_gate_tells_a_datagram_by_the_zenoh_message_it_starts_with(datagram, kind):
+    assert link_flow.kind_of(datagram) == kind
+
+
+def test_an_unanswered_init_syn_is_sent_again_from_a_new_socket_and_the_first_answer_carries_the_link(gate_and_ends):
+    gate, team, link = gate_and_ends
+    gate.admits = True
+    link.sendto(INIT_SYN, ("127.0.0.1", gate.port))
+    first = _received(team, link_flow.RESEND_S * 0.8)
+    again = _received(team, link_flow.RESEND_S * 1.5)
+    assert [d for d, _ in first] == [INIT_SYN] and again and again[0][0] == INIT_SYN, (first, again)
+    assert again[0][1] != first[0][1], "sent again from another address: a new handshake at the team hub"
+    team.sendto(INIT_ACK, again[0][1])  # the second socket's answer comes first
+    team.sendto(INIT_ACK, first[0][1])  # the first one's, late
+    assert [d for d, _ in _received(link, 0.3)] == [INIT_ACK], "one answer down, the first"
+    _received(team, 0.01)
+    link.sendto(OPEN_SYN, ("127.0.0.1", gate.port))
+    opens = _received(team, link_flow.RESEND_S * 1.5)
+    assert [d for d, _ in opens] == [OPEN_SYN, OPEN_SYN], opens
+    assert {a for _, a in opens} == {again[0][1]}, "the open-syn goes where the init-ack came from, again there"
+    team.sendto(OPEN_ACK, again[0][1])
+    assert [d for d, _ in _received(link, 0.3)] == [OPEN_ACK]
+    team.sendto(FRAME, again[0][1])
+    assert [d for d, _ in _received(link, 0.3)] == [FRAME]
+    assert all(d != OPEN_SYN for d, _ in _received(team, link_flow.RESEND_S * 2)), "nothing sent again once answered"
+
+
+def test_an_init_syn_is_never_sent_again_more_than_twice(gate_and_ends):
+    gate, team, link = gate_and_ends
+    gate.admits = True
+    link.sendto(INIT_SYN, ("127.0.0.1", gate.port))
+    sent = _received(team, link_flow.RESEND_S * (link_flow.RESENDS + 2))
+    assert [d for d, _ in sent] == [INIT_SYN] * (1 + link_flow.RESENDS)
+    assert len({a for _, a in sent}) == 1 + link_flow.RESENDS
+
+
+def test_an_init_syn_no_tcp_link_let_pass_is_held_and_sent_when_one_is_up_and_a_stale_one_told_to_close(gate_and_ends):
+    gate, team, link = gate_and_ends
+    link.sendto(INIT_SYN, ("127.0.0.1", gate.port))
+    assert _received(team, 0.3) == [], "nothing reaches the team hub while no TCP link is up"
+    gate.admits = True
+    assert [d for d, _ in _received(team, 0.15)] == [INIT_SYN], "released when the TCP link is up"
+    gate.admits = False
+    with socket.socket(type=socket.SOCK_DGRAM) as later:
+        later.sendto(INIT_SYN, ("127.0.0.1", gate.port))
+        time.sleep(0.7)  # zenoh gives a handshake one second: an answer now would come too late
+        _received(team, 0.01)
+        gate.admits = True
+        assert _received(team, 0.3) == [], "a stale init-syn is not sent"
+        assert [d for d, _ in _received(later, 0.3)] == [CLOSE], "its link is told to close (zenoh then tries anew)"
+        later.sendto(CLOSE, ("127.0.0.1", gate.port))  # zenoh closes it, saying so
+        assert _received(team, 0.3) == [], "a link the gate never let through closes without a word upstream"
+
+
+def test_a_close_lost_on_the_way_is_sent_again_while_the_team_hub_still_sends_on_the_link(gate_and_ends):
+    gate, team, link = gate_and_ends
+    gate.admits = True
+    link.sendto(INIT_SYN, ("127.0.0.1", gate.port))
+    _, upstream = team.recvfrom(100)
+    team.sendto(INIT_ACK, upstream)
+    link.sendto(OPEN_SYN, ("127.0.0.1", gate.port))
+    assert link.recvfrom(100)[0] == INIT_ACK and team.recvfrom(100)[0] == OPEN_SYN
+    team.sendto(FRAME, upstream)  # the team hub took the link for open: its open-ack was lost
+    assert link.recvfrom(100)[0] == FRAME
+    link.sendto(CLOSE, ("127.0.0.1", gate.port))  # zenoh fails the link on that frame
+    assert team.recvfrom(100)[0] == CLOSE
+    _received(team, 0.1)
+    team.sendto(FRAME, upstream)  # that Close was lost
+    assert [d for d, _ in _received(team, 0.2)] == [CLOSE], "sent again"
+    assert _received(link, 0.1) == [], "nothing more goes down a closed link"
+    team.sendto(CLOSE, upstream)
+    assert _received(team, 0.2) == [], "never a Close for a Close"
+    time.sleep(link_flow.CLOSE_REPEAT_S)
+    team.sendto(FRAME, upstream)
+    team.sendto(FRAME, upstream)
+    assert [d for d, _ in _received(team, 0.2)] == [CLOSE], "at most one per CLOSE_REPEAT_S"

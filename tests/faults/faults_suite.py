@@ -1,7 +1,7 @@
 """The fault suite: faults injected into real matches (`cross launch`), each with its recovery time.
 
     python tests/faults/faults_suite.py [--short] [--json] [--seed N] [--compose FILE] [--no-netns]
-        [--udp-links] [--only-deployment]
+        [--udp-links] [--only-deployment] [--keep]
 
 Each fault kind runs against a match of ``tests/faults/data/match.toml`` (the simulator and two
 blue robots of six role processes each, realtime) on a fresh loopback port, watched through a
@@ -705,6 +705,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--udp-links", action="store_true",
                         help="the deployment with zenoh.best_effort_udp: robot 2's UDP link beside its TCP one (delay-loss target 1.5 s)")
     parser.add_argument("--only-deployment", action="store_true", help="only the per-robot deployment faults")
+    parser.add_argument("--keep", action="store_true", help="keep the run folders and logs when it passes too")
     args = parser.parse_args(argv)
     folder = Path(tempfile.mkdtemp(prefix="qcbr-faults-"))
     if args.only_deployment:
@@ -716,11 +717,11 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(report))
     else:
         print_table(report)
-    if report["ok"]:
+    if report["ok"] and not args.keep:
         shutil.rmtree(folder, ignore_errors=True)
         return 0
     print(f"the matches' run folders and logs are kept in {folder}", file=sys.stderr)
-    return 1
+    return 0 if report["ok"] else 1
 
 
 if __name__ == "__main__":

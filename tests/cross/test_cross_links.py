@@ -4,16 +4,20 @@ which best-effort keys take while reliable traffic keeps TCP; refused where it c
 from __future__ import annotations
 
 import json
+import selectors
 import signal
 import socket
 import statistics
 import subprocess
 import sys
+import threading
 import time
 from collections import deque
 from pathlib import Path
 
+import msgspec
 import pytest
+import zenoh
 from hypothesis import given
 from hypothesis import strategies as st
 
@@ -391,3 +395,123 @@ def test_a_close_lost_on_the_way_is_sent_again_while_the_team_hub_still_sends_on
     team.sendto(FRAME, upstream)
     team.sendto(FRAME, upstream)
     assert [d for d, _ in _received(team, 0.2)] == [CLOSE], "at most one per CLOSE_REPEAT_S"
+
+
+class _ScriptedUdpRelay:
+    """A UDP relay on ``port`` to ``target`` (one upstream socket per client) that drops, once
+    each, the datagrams named in ``drops`` (``("up" or "down", kind)``, cross.link_flow's kinds)."""
+
+    def __init__(self, port: int, target: int, drops: list[tuple[str, str]]) -> None:
+        self.drops, self.dropped = list(drops), []
+        self._target = ("127.0.0.1", target)
+        self._listen = socket.socket(type=socket.SOCK_DGRAM)
+        self._listen.bind(("127.0.0.1", port))
+        self._up: dict[tuple, socket.socket] = {}
+        self._selector = selectors.DefaultSelector()
+        self._selector.register(self._listen, selectors.EVENT_READ)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _passes(self, way: str, data: bytes) -> bool:
+        if (way, kind := link_flow.kind_of(data)) in self.drops:
+            self.drops.remove((way, kind))
+            self.dropped.append((way, kind))
+            return False
+        return True
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            for key, _ in self._selector.select(0.05):
+                data, sender = key.fileobj.recvfrom(65536)
+                if key.fileobj is self._listen:
+                    if sender not in self._up:
+                        self._up[sender] = socket.socket(type=socket.SOCK_DGRAM)
+                        self._up[sender].connect(self._target)
+                        self._selector.register(self._up[sender], selectors.EVENT_READ, sender)
+                    if self._passes("up", data):
+                        self._up[sender].send(data)
+                elif self._passes("down", data):
+                    self._listen.sendto(data, key.data)
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(5)
+        for sock in [self._listen, *self._up.values()]:
+            sock.close()
+
+
+class _Timed:
+    """A session's link events to one protocol, timed: (monotonic time, added)."""
+
+    def __init__(self, session, protocol: str, not_port: int | None = None) -> None:
+        self.events: deque[tuple[float, bool]] = deque()
+        self._protocol, self._not_port = protocol, not_port
+        self._listener = session.info.declare_link_events_listener(self._on, history=True)
+
+    def _on(self, event) -> None:
+        if str(event.link.dst).startswith(f"{self._protocol}/") and not (
+                self._not_port and f":{self._not_port}" in str(event.link.src) + str(event.link.dst)):
+            self.events.append((time.monotonic(), "PUT" in str(event.kind)))
+
+
+def _hubs_through(relay_port: int, team_port: int, robot_port: int):
+    """The team hub's and a robot hub's configs, the robot's links through ``relay_port``."""
+    team = SessionConfig(mode="router", listen=links.paired([f"tcp/127.0.0.1:{team_port}"], False), connect=[])
+    robot = SessionConfig(mode="router", listen=[f"tcp/127.0.0.1:{robot_port}"],
+                          connect=links.paired([f"tcp/127.0.0.1:{relay_port}"], True))
+    return team, robot
+
+
+@pytest.mark.slow
+def test_a_udp_handshake_whose_init_syn_and_open_syn_are_lost_still_opens_on_its_first_try():
+    """The robot hub's UDP link through a relay that loses its first init-syn and its first
+    open-syn: each is sent again by the gate, and the link opens within a second of the TCP link
+    (zenoh alone would fail two tries of a second each, and wait between them)."""
+    team_port, relay_port, robot_port = _port_free_for_both(), _port_free_for_both(), _port_free_for_both()
+    tcp = _relay(relay_port, team_port, "--delay-ms", "0", "--loss", "0")
+    udp = _ScriptedUdpRelay(relay_port, team_port, [("up", "init-syn"), ("up", "open-syn")])
+    team, robot = _hubs_through(relay_port, team_port, robot_port)
+    try:
+        with open_session(team), open_session(robot) as robot_hub:
+            seen = {p: _Timed(robot_hub, p, not_port=robot_port) for p in ("tcp", "udp")}
+            assert _until(lambda: seen["udp"].events, 15), "the UDP link never opened"
+            tcp_up, udp_up = seen["tcp"].events[0][0], seen["udp"].events[0][0]
+    finally:
+        udp.close()
+        _stopped(tcp)
+    assert udp.dropped == [("up", "init-syn"), ("up", "open-syn")]
+    assert udp_up - tcp_up < 1.0, f"the UDP link opened {udp_up - tcp_up:.2f} s after the TCP link"
+
+
+@pytest.mark.slow
+def test_a_udp_link_whose_open_ack_and_close_are_lost_is_closed_at_the_team_hub_soon():
+    """The team hub's open-ack and then the robot hub's Close are lost: the team hub takes the
+    link for open and sends its best effort there, the robot hub fails it on the first frame.
+    The gate sends the Close again while the team hub still sends: the team hub lets the link go
+    in well under the lease (3 s here), and a UDP link opens beside the TCP one."""
+    team_port, relay_port, robot_port = _port_free_for_both(), _port_free_for_both(), _port_free_for_both()
+    tcp = _relay(relay_port, team_port, "--delay-ms", "0", "--loss", "0")
+    udp = _ScriptedUdpRelay(relay_port, team_port, [("down", "open-ack"), ("up", "close")])
+    team, robot = _hubs_through(relay_port, team_port, robot_port)
+    team, robot = (msgspec.structs.replace(cfg, lease_s=3.0) for cfg in (team, robot))
+    near = SessionConfig(mode="client", listen=[], connect=[f"tcp/127.0.0.1:{robot_port}"])
+    try:
+        with open_session(team) as hub, open_session(robot) as robot_hub, open_session(near) as client:
+            at_team = _Timed(hub, "udp")
+            at_robot = _Timed(robot_hub, "udp", not_port=robot_port)
+            client.declare_subscriber("links/clock", lambda s: None)
+            clock = hub.declare_publisher("links/clock", reliability=zenoh.Reliability.BEST_EFFORT)
+            deadline = time.monotonic() + 20
+            while time.monotonic() < deadline and not at_robot.events:
+                clock.put(b"tick")  # what the team hub sends every tick
+                time.sleep(0.05)
+            team_links = list(at_team.events)
+    finally:
+        udp.close()
+        _stopped(tcp)
+    assert udp.dropped == [("down", "open-ack"), ("up", "close")], udp.dropped
+    assert at_robot.events, "no UDP link opened at the robot hub"
+    assert [added for _, added in team_links[:3]] == [True, False, True], team_links
+    held_s = team_links[1][0] - team_links[0][0]
+    assert held_s < 1.0, f"the team hub kept the link the robot hub had closed {held_s:.2f} s"

@@ -439,8 +439,10 @@ class TeamChannel:
         return mine[-1] if mine else None
 
     def keep(self, path: Path) -> None:
-        """Each state's arrival (UTC), robot and coordinator, one a line (to read beside the hubs' logs)."""
-        path.write_text("".join(f"{_utc(_wall(at))}\t{robot}\t{coordinator}\n" for at, robot, coordinator, _ in self.seen()))
+        """Each state's arrival and sender's stamp (UTC), robot and coordinator, one a line (to read
+        beside the hubs' logs)."""
+        path.write_text("".join(f"{_utc(_wall(at))}\t{robot}\t{coordinator}\t{_utc(stamp)}\n"
+                                for at, robot, coordinator, stamp in self.seen()))
 
     def longest_silence_s(self, robot: int, since: float, cut: list[tuple[float, float]]) -> float:
         """The longest time ``robot`` was not heard after ``since``, leaving out the silences that
@@ -521,7 +523,10 @@ def deployment(net, folder: Path, cuts: int, udp: bool = False) -> tuple[list[Fa
             rejoin.injected += 1
             heard = _until(lambda: (s := team.last_from(other)) and s[0] > cut_at and s[2] == other and s[0],
                            LINK_DOWN_S, 0.02)
-            elected = team.first_claim(other, cut_wall)
+            # the first claim heard may be one sent before the cut, overtaken on robot 2's UDP
+            # link by later states while its TCP link still held it: wait for one sent after
+            elected = heard and _until(lambda: team.first_claim(other, cut_wall),
+                                       max(0.0, cut_at + LINK_DOWN_S - time.monotonic()), 0.02)
             if heard and elected is not None:
                 # when the other robot elected itself (its claim's stamp; the namespaces share
                 # the host's clock), not when its claim crossed its own link (robot 2's is lossy)

@@ -542,6 +542,13 @@ def deployment(net, folder: Path, cuts: int, udp: bool = False) -> tuple[list[Fa
             if back:
                 rejoin.recovered += 1
                 rejoin.recovery_s.append(back - back_at)
+            elif sim.poll() is not None and (s := team.last_from(3 - cut)) and \
+                    s[0] < back_at + RECOVERY_TARGET_S["link-down rejoin"]:
+                # the match ended (the other robot fell silent with the simulator) before a
+                # rejoin could be seen: not a rejoin missed, nor one made
+                rejoin.injected -= 1
+                rejoin.notes.append(f"robot {cut}'s link came back {s[0] - back_at:.2f} s before its match "
+                                    "ended: its rejoin not counted")
         code = sim.wait(MATCH_TIMEOUT_S)
         for line in results:
             if line.startswith("{"):

@@ -59,9 +59,10 @@ def _resolved(address: str) -> set[str]:
 class UdpGate:
     """Relays datagrams between local UDP links (sent to ``port`` on loopback) and ``team``
     (``host:port``), both ways; a link not seen before is admitted only while ``admits`` (False
-    at the start). Until then its datagrams are dropped, but for its init-syn: held, and sent
-    when the gate admits new links within ``_HOLD_S`` (else the link is told to close, and zenoh
-    tries anew), so that the first try after the TCP link comes back is not lost at the gate. What the gate repairs of a handshake: :mod:`cross.link_flow`."""
+    at the start). Until then its datagrams are dropped, but for the latest init-syn: held, and
+    sent when the gate admits new links within ``_HOLD_S`` (else its link is told to close, and
+    zenoh tries anew), so that the first try after the TCP link comes back is not lost at the
+    gate. What the gate repairs of a handshake once admitted: :mod:`cross.link_flow`."""
 
     def __init__(self, team: str) -> None:
         self.team = team
@@ -73,6 +74,7 @@ class UdpGate:
         self._flows: dict[tuple, link_flow.Flow] = {}  # local link's address -> its way upstream
         self._owners: dict[socket.socket, tuple] = {}
         self._held: tuple[tuple, bytes, float] | None = None  # the latest init-syn no TCP link let pass
+        self._held_links = 0  # links held since the gate last admitted (said once, then counted)
         self._selector = selectors.DefaultSelector()
         self._selector.register(self._local, selectors.EVENT_READ)
         self._stopping = threading.Event()
@@ -127,9 +129,9 @@ class UdpGate:
         if flow is None and (flow := self._admitted(link, now)) is None:
             self.dropped += 1
             if not self.admits and link_flow.kind_of(data) == "init-syn":
-                if self._held is None or self._held[0] != link:
+                if not self._held_links:
                     _log.info("udp link :%s to %s held: no TCP link there", link[1], self.team)
-                self._held = (link, data, now)
+                self._held, self._held_links = (link, data, now), self._held_links + 1
             return
         self._send_up(flow.from_link(data, now))
         if flow.phase == "closed":
@@ -177,7 +179,9 @@ class UdpGate:
         """The held init-syn released once the gate admits, and overdue handshake datagrams sent again."""
         if self._held is not None and self.admits:
             link, data, at = self._held
-            self._held = None
+            if self._held_links > 1:
+                _log.info("udp links to %s held while no TCP link was there: %d", self.team, self._held_links)
+            self._held, self._held_links = None, 0
             if link in self._flows:
                 pass  # it spoke again once the gate admitted, and went through
             elif now - at <= _HOLD_S:

@@ -19,7 +19,9 @@ zenoh message it starts with, so it repairs what it safely can:
   while the team hub still sends (that Close was lost too) the gate sends the Close again, at
   most every ``CLOSE_REPEAT_S``; otherwise the team hub would send this robot's clock and sensors
   into the dead link until its lease expired, and refuse a new UDP link meanwhile (two links at
-  most).
+  most). zenoh gives a link up without a word when its second runs out, and the team hub may
+  have taken it for open (its open-ack came late, or was lost before a frame came): when zenoh
+  tries a new link, the gate closes such an old one at the team hub, as zenoh would have.
 """
 
 from __future__ import annotations
@@ -102,6 +104,16 @@ class Flow:
         if self.phase in ("init", "opening"):
             self.phase = "open" if self.phase == "opening" else "answered"
         return True, []
+
+    def abandon(self, close: bytes) -> list[Send]:
+        """This link given up by zenoh without a word (its second ran out): a Close for the team
+        hub if it may have taken the link for open (its open-syn went), sent again while the
+        team hub still sends on it; nothing for a handshake that ended earlier."""
+        if self.phase not in ("opening", "open"):
+            return []
+        self.phase, self.close = "closed", close
+        self.trail.append("abandoned")
+        return [(self.upstream, close)]
 
     def due(self, now: float) -> list[Send]:
         """A handshake datagram sent again if its answer is overdue."""

@@ -35,7 +35,7 @@ from cross import link_flow
 _DATAGRAM_BYTES = 65536
 _IDLE_FLOW_S = 60.0  # an upstream socket no datagram crossed for this long belongs to a dead link
 _POLL_S = 0.05  # how soon a held init-syn or an overdue handshake datagram is sent
-_HOLD_S = 0.5  # a held init-syn released later than this would be answered after zenoh gave up
+_HOLD_S = 0.25  # a held init-syn released later than this may be answered after zenoh gave up
 _LINK_CLOSE = bytes([0x03, 0x00])  # zenoh's Close of one link (not its session), reason "generic"
 _log = logging.getLogger("cross.link_gate")
 
@@ -70,6 +70,7 @@ class UdpGate:
         self._local.bind(("127.0.0.1", 0))
         self.port: int = self._local.getsockname()[1]
         self.admits = False
+        self.up: set[int] = set()  # the local ports of the UDP links zenoh has up through the gate
         self.passed = self.dropped = 0
         self._flows: dict[tuple, link_flow.Flow] = {}  # local link's address -> its way upstream
         self._owners: dict[socket.socket, tuple] = {}
@@ -100,10 +101,12 @@ class UdpGate:
             return None
         self._forget_idle(now)
         for old, flow in self._flows.items():
-            if flow.phase in ("init", "opening", "answered") and flow.trail[-1] != "gave up":
-                # zenoh tries one link at a time: a new one means it gave up on this one unanswered
-                _log.info("udp link :%s to %s never opened: %s", old[1], self.team, ", ".join(flow.trail))
-                flow.trail.append("gave up")
+            # zenoh tries one UDP link at a time: a new one means it gave up on those not up
+            if flow.phase in ("init", "opening", "answered", "open") and old[1] not in self.up:
+                _log.info("udp link :%s to %s given up by zenoh: %s", old[1], self.team, ", ".join(flow.trail))
+                self._send_up(flow.abandon(_LINK_CLOSE))
+                if flow.phase != "closed":
+                    flow.phase = "given up"
         _log.info("udp link :%s to %s admitted", link[1], self.team)
         self._flows[link] = link_flow.Flow(upstream, lambda: self._upstream(link), now)
         return self._flows[link]
@@ -232,9 +235,11 @@ class Gates:
         dst, up = str(event.link.dst), "PUT" in str(event.kind)
         protocol, _, rest = dst.partition("/")
         address = rest.split("?")[0]
-        gate = self.gates.get(address) if protocol == "tcp" else None
-        if protocol == "udp" and any(address == f"127.0.0.1:{g.port}" for g in self.gates.values()):
+        for through in {g for g in self.gates.values() if protocol == "udp" and address == f"127.0.0.1:{g.port}"}:
             _log.info("zenoh udp link %s %s (through the gate)", event.link.src, "up" if up else "down")
+            port = int(str(event.link.src).split("?")[0].rpartition(":")[2])
+            (through.up.add if up else through.up.discard)(port)
+        gate = self.gates.get(address) if protocol == "tcp" else None
         if gate is None:
             return
         _log.info("zenoh tcp link %s to %s %s", event.link.src, address, "up" if up else "down")

@@ -358,13 +358,13 @@ def test_an_init_syn_is_never_sent_again_more_than_twice(gate_and_ends):
 def test_an_init_syn_no_tcp_link_let_pass_is_held_and_sent_when_one_is_up_and_a_stale_one_told_to_close(gate_and_ends):
     gate, team, link = gate_and_ends
     link.sendto(INIT_SYN, ("127.0.0.1", gate.port))
-    assert _received(team, 0.3) == [], "nothing reaches the team hub while no TCP link is up"
+    assert _received(team, link_gate._HOLD_S / 2) == [], "nothing reaches the team hub while no TCP link is up"
     gate.admits = True
     assert [d for d, _ in _received(team, 0.15)] == [INIT_SYN], "released when the TCP link is up"
     gate.admits = False
     with socket.socket(type=socket.SOCK_DGRAM) as later:
         later.sendto(INIT_SYN, ("127.0.0.1", gate.port))
-        time.sleep(0.7)  # zenoh gives a handshake one second: an answer now would come too late
+        time.sleep(link_gate._HOLD_S + 0.2)  # zenoh gives a handshake one second: an answer now might come too late
         _received(team, 0.01)
         gate.admits = True
         assert _received(team, 0.3) == [], "a stale init-syn is not sent"
@@ -515,3 +515,34 @@ def test_a_udp_link_whose_open_ack_and_close_are_lost_is_closed_at_the_team_hub_
     assert [added for _, added in team_links[:3]] == [True, False, True], team_links
     held_s = team_links[1][0] - team_links[0][0]
     assert held_s < 1.0, f"the team hub kept the link the robot hub had closed {held_s:.2f} s"
+
+
+@pytest.mark.parametrize("up_in_zenoh", [False, True])
+def test_a_link_zenoh_gave_up_on_after_its_open_syn_is_closed_at_the_team_hub_when_zenoh_tries_anew(
+        gate_and_ends, up_in_zenoh):
+    """zenoh drops a link whose second ran out without a word; the team hub may have taken it
+    for open (its open-ack late): the gate closes it there when zenoh tries a new link. A link
+    zenoh has up (its link events say) is left alone."""
+    gate, team, link = gate_and_ends
+    gate.admits = True
+    link.sendto(INIT_SYN, ("127.0.0.1", gate.port))
+    _, upstream = team.recvfrom(100)
+    team.sendto(INIT_ACK, upstream)
+    assert link.recvfrom(100)[0] == INIT_ACK
+    link.sendto(OPEN_SYN, ("127.0.0.1", gate.port))
+    team.recvfrom(100)
+    team.sendto(OPEN_ACK, upstream)  # too late, or not: zenoh's link events tell
+    assert link.recvfrom(100)[0] == OPEN_ACK
+    if up_in_zenoh:
+        gate.up.add(link.getsockname()[1])
+    _received(team, 0.05)
+    with socket.socket(type=socket.SOCK_DGRAM) as anew:
+        anew.sendto(INIT_SYN, ("127.0.0.1", gate.port))
+        got = _received(team, 0.1)
+        assert (INIT_SYN, upstream) not in got and [d for d, _ in got].count(INIT_SYN) == 1, got
+        if up_in_zenoh:
+            assert CLOSE not in [d for d, _ in got], got
+            return
+        assert [(d, a) for d, a in got if d == CLOSE] == [(CLOSE, upstream)], got
+        team.sendto(FRAME, upstream)  # the team hub did not hear it
+        assert [d for d, _ in _received(team, 0.1)].count(CLOSE) == 1, "sent again while it still sends"

@@ -17,7 +17,10 @@ or two of silence each time, where the UDP link keeps the best-effort traffic fl
 TCP link comes back (what is sent reliably in between is not repaired: docs/operations.md).
 
 The gate is a thread of the hub's process; one upstream socket per local UDP link (zenoh gives
-each link its own socket, and the team hub tells links apart by their address).
+each link its own socket, and the team hub tells links apart by their address), and more for a
+handshake it sends again (:mod:`cross.link_flow`, which also says what else it repairs). It says
+in the hub's log how each link went: held, admitted, opened (with its first datagrams), closed
+or given up by zenoh.
 """
 
 from __future__ import annotations

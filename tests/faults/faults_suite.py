@@ -35,9 +35,12 @@ zenoh client session on the match's hub:
   match completes; the number is how much longer robot 2's longest silence on the team channel
   is than robot 1's on its clean link (both fall silent between trials): 3 s over TCP alone (the
   default, reported as ``delay-loss tcp``); 1.5 s with ``--udp-links`` (``zenoh.best_effort_udp``:
-  robot 2's UDP link through a UDP relay beside its TCP one), not the default: its link-down
-  faults now recover (cross.link_gate), but it did not meet its targets in every run
-  (docs/operations.md).
+  robot 2's UDP link through a UDP relay beside its TCP one), not the default yet: its link-down
+  faults recover (cross.link_gate) and, since the gate repairs what it can of a UDP handshake
+  (cross.link_flow), its delay-loss figure stayed under 1.5 s in every run made
+  (docs/operations.md); the lead decides on five consecutive runs.
+  A rejoin its match's end cut short (the other robot silent within 3 s of the link's return)
+  is not counted, and said so in the notes.
   Both skip, saying why, where namespaces cannot be created (``--only-deployment`` runs them alone).
 
 The table: faults injected, recovered, recovery p50/p95/max per kind, trials lost (requested

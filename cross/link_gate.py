@@ -17,21 +17,30 @@ or two of silence each time, where the UDP link keeps the best-effort traffic fl
 TCP link comes back (what is sent reliably in between is not repaired: docs/operations.md).
 
 The gate is a thread of the hub's process; one upstream socket per local UDP link (zenoh gives
-each link its own socket, and the team hub tells links apart by their address).
+each link its own socket, and the team hub tells links apart by their address), and more for a
+handshake it sends again (:mod:`cross.link_flow`, which also says what else it repairs). It says
+in the hub's log how each link went: held, admitted, opened (with its first datagrams), closed
+or given up by zenoh.
 """
 
 from __future__ import annotations
 
 import contextlib
+import logging
 import selectors
 import socket
 import threading
 import time
 from collections.abc import Iterator
 
+from cross import link_flow
+
 _DATAGRAM_BYTES = 65536
 _IDLE_FLOW_S = 60.0  # an upstream socket no datagram crossed for this long belongs to a dead link
-_POLL_S = 0.2
+_POLL_S = 0.05  # how soon a held init-syn or an overdue handshake datagram is sent
+_HOLD_S = 0.25  # a held init-syn released later than this may be answered after zenoh gave up
+_LINK_CLOSE = bytes([0x03, 0x00])  # zenoh's Close of one link (not its session), reason "generic"
+_log = logging.getLogger("cross.link_gate")
 
 
 def _host_port(address: str) -> tuple[str, int]:
@@ -53,7 +62,10 @@ def _resolved(address: str) -> set[str]:
 class UdpGate:
     """Relays datagrams between local UDP links (sent to ``port`` on loopback) and ``team``
     (``host:port``), both ways; a link not seen before is admitted only while ``admits`` (False
-    at the start), and its datagrams are dropped until then."""
+    at the start). Until then its datagrams are dropped, but for the latest init-syn: held, and
+    sent when the gate admits new links within ``_HOLD_S`` (else its link is told to close, and
+    zenoh tries anew), so that the first try after the TCP link comes back is not lost at the
+    gate. What the gate repairs of a handshake once admitted: :mod:`cross.link_flow`."""
 
     def __init__(self, team: str) -> None:
         self.team = team
@@ -61,10 +73,12 @@ class UdpGate:
         self._local.bind(("127.0.0.1", 0))
         self.port: int = self._local.getsockname()[1]
         self.admits = False
+        self.up: set[int] = set()  # the local ports of the UDP links zenoh has up through the gate
         self.passed = self.dropped = 0
-        self._flows: dict[tuple, socket.socket] = {}  # local link's address -> its upstream socket
+        self._flows: dict[tuple, link_flow.Flow] = {}  # local link's address -> its way upstream
         self._owners: dict[socket.socket, tuple] = {}
-        self._last: dict[tuple, float] = {}
+        self._held: tuple[tuple, bytes, float] | None = None  # the latest init-syn no TCP link let pass
+        self._held_links = 0  # links held since the gate last admitted (said once, then counted)
         self._selector = selectors.DefaultSelector()
         self._selector.register(self._local, selectors.EVENT_READ)
         self._stopping = threading.Event()
@@ -72,63 +86,133 @@ class UdpGate:
         self._thread.start()
 
     def _upstream(self, link: tuple) -> socket.socket | None:
-        if (flow := self._flows.get(link)) is not None:
-            return flow
+        """A new socket to the team hub for ``link``, or None without a route."""
         host, port = _host_port(self.team)
         try:
             family, kind, proto, _, sockaddr = socket.getaddrinfo(host, port, type=socket.SOCK_DGRAM)[0]
-            flow = socket.socket(family, kind, proto)
-            flow.connect(sockaddr)  # the team hub's answers only, and no route is an error now
+            upstream = socket.socket(family, kind, proto)
+            upstream.connect(sockaddr)  # the team hub's answers only, and no route is an error now
         except OSError:
             return None
-        self._forget_idle(time.monotonic())
-        self._flows[link], self._owners[flow] = flow, link
-        self._selector.register(flow, selectors.EVENT_READ)
-        return flow
+        self._owners[upstream] = link
+        self._selector.register(upstream, selectors.EVENT_READ)
+        return upstream
+
+    def _admitted(self, link: tuple, now: float) -> link_flow.Flow | None:
+        """A new way upstream for ``link``, if the gate admits new links and the team hub has a route."""
+        if not self.admits or (upstream := self._upstream(link)) is None:
+            return None
+        self._forget_idle(now)
+        for old, flow in self._flows.items():
+            # zenoh tries one UDP link at a time: a new one means it gave up on those not up
+            if flow.phase in ("init", "opening", "answered", "open") and old[1] not in self.up:
+                _log.info("udp link :%s to %s given up by zenoh: %s", old[1], self.team, ", ".join(flow.trail))
+                self._send_up(flow.abandon(_LINK_CLOSE))
+                if flow.phase != "closed":
+                    flow.phase = "given up"
+        _log.info("udp link :%s to %s admitted", link[1], self.team)
+        self._flows[link] = link_flow.Flow(upstream, lambda: self._upstream(link), now)
+        return self._flows[link]
+
+    def _forget(self, link: tuple) -> None:
+        for upstream in self._flows.pop(link).spares:
+            self._owners.pop(upstream)
+            self._selector.unregister(upstream)
+            upstream.close()
 
     def _forget_idle(self, now: float) -> None:
-        for link in [k for k, at in self._last.items() if now - at > _IDLE_FLOW_S]:
-            self._last.pop(link)
-            if (flow := self._flows.pop(link, None)) is None:
-                continue
-            self._owners.pop(flow)
-            self._selector.unregister(flow)
-            flow.close()
+        for link in [k for k, flow in self._flows.items() if now - flow.last > _IDLE_FLOW_S]:
+            self._forget(link)
+
+    def _from_link(self, data: bytes, link: tuple, now: float) -> None:
+        """A datagram of a local link, sent on upstream if its link is (or may be) admitted."""
+        if (flow := self._flows.get(link)) is not None and flow.phase == "closed":
+            self._forget(link)  # a closed link's address speaking again: a new link
+            flow = None
+        if flow is None and link_flow.kind_of(data) == "close":
+            self.dropped += 1  # a link the gate never let through gives up: nothing to tell upstream
+            return
+        if flow is None and (flow := self._admitted(link, now)) is None:
+            self.dropped += 1
+            if not self.admits and link_flow.kind_of(data) == "init-syn":
+                if not self._held_links:
+                    _log.info("udp link :%s to %s held: no TCP link there", link[1], self.team)
+                self._held, self._held_links = (link, data, now), self._held_links + 1
+            return
+        self._send_up(flow.from_link(data, now))
+        if flow.phase == "closed":
+            _log.info("udp link :%s to %s closed by zenoh: %s", link[1], self.team, ", ".join(flow.trail))
+
+    def _from_team(self, source: socket.socket, data: bytes, now: float) -> None:
+        """A datagram of the team hub, passed down to its link unless the link is closed."""
+        link = self._owners[source]
+        flow = self._flows[link]
+        down, up = flow.from_team(source, data, now)
+        if down:
+            self._send(lambda d: self._local.sendto(d, link), data)
+            if link_flow.kind_of(data) == "open-ack":
+                _log.info("udp link :%s to %s opened: %s", link[1], self.team, ", ".join(flow.trail))
+        else:
+            self.dropped += 1
+        if up:
+            _log.info("udp link :%s to %s: the team hub still sends on it, its Close sent again (%d)",
+                      link[1], self.team, flow.close_repeats)
+        self._send_up(up)
+
+    def _send_up(self, sends: list[link_flow.Send]) -> None:
+        for upstream, data in sends:
+            self._send(upstream.send, data)
+
+    def _send(self, send, data: bytes) -> None:
+        try:
+            send(data)
+            self.passed += 1
+        except OSError:
+            self.dropped += 1  # no route while the network is down: a lost datagram
 
     def _relay(self, source: socket.socket) -> None:
         try:
             data, sender = source.recvfrom(_DATAGRAM_BYTES)
         except OSError:
             return  # e.g. the team hub's port unreachable: its next datagram says more
-        link = sender if source is self._local else self._owners.get(source)
+        now = time.monotonic()
         if source is self._local:
-            flow = self._flows.get(link) or (self._upstream(link) if self.admits else None)
-        else:
-            flow = source
-        if link is None or flow is None:
-            self.dropped += 1
-            return
-        self._last[link] = time.monotonic()
-        try:
-            if source is self._local:
-                flow.send(data)
+            self._from_link(data, sender, now)
+        elif source in self._owners:
+            self._from_team(source, data, now)
+
+    def _tick(self, now: float) -> None:
+        """The held init-syn released once the gate admits, and overdue handshake datagrams sent again."""
+        if self._held is not None and self.admits:
+            link, data, at = self._held
+            if self._held_links > 1:
+                _log.info("udp links to %s held while no TCP link was there: %d", self.team, self._held_links)
+            self._held, self._held_links = None, 0
+            if link in self._flows:
+                pass  # it spoke again once the gate admitted, and went through
+            elif now - at <= _HOLD_S:
+                _log.info("udp link :%s to %s released after %.2f s", link[1], self.team, now - at)
+                self._from_link(data, link, now)
             else:
-                self._local.sendto(data, link)
-            self.passed += 1
-        except OSError:
-            self.dropped += 1  # no route while the network is down: a lost datagram
+                # too late to be answered in time: told to give up, zenoh tries anew (within its
+                # retry period, half a second) instead of waiting out the rest of its second
+                _log.info("udp link :%s to %s held %.2f s: told to try anew", link[1], self.team, now - at)
+                self._send(lambda d: self._local.sendto(d, link), _LINK_CLOSE)
+        for flow in list(self._flows.values()):
+            self._send_up(flow.due(now))
 
     def _run(self) -> None:
         while not self._stopping.is_set():
             for key, _ in self._selector.select(_POLL_S):
                 self._relay(key.fileobj)
+            self._tick(time.monotonic())
 
     def close(self) -> None:
         """Stop relaying and release the sockets."""
         self._stopping.set()
         self._thread.join(timeout=5)
-        for flow in [self._local, *self._owners]:
-            flow.close()
+        for upstream in [self._local, *self._owners]:
+            upstream.close()
         self._selector.close()
 
 
@@ -151,14 +235,20 @@ class Gates:
 
     def on_link(self, event) -> None:
         """A zenoh link event of the hub: a gate admits new links while a TCP link to its address is up."""
-        dst = str(event.link.dst)
+        dst, up = str(event.link.dst), "PUT" in str(event.kind)
         protocol, _, rest = dst.partition("/")
-        gate = self.gates.get(rest.split("?")[0]) if protocol == "tcp" else None
+        address = rest.split("?")[0]
+        for through in {g for g in self.gates.values() if protocol == "udp" and address == f"127.0.0.1:{g.port}"}:
+            _log.info("zenoh udp link %s %s (through the gate)", event.link.src, "up" if up else "down")
+            port = int(str(event.link.src).split("?")[0].rpartition(":")[2])
+            (through.up.add if up else through.up.discard)(port)
+        gate = self.gates.get(address) if protocol == "tcp" else None
         if gate is None:
             return
+        _log.info("zenoh tcp link %s to %s %s", event.link.src, address, "up" if up else "down")
         with self._lock:
             links = self._tcp_links[gate]
-            if "PUT" in str(event.kind):
+            if up:
                 links.add(str(event.link.src))
             else:
                 links.discard(str(event.link.src))

@@ -4,20 +4,24 @@ which best-effort keys take while reliable traffic keeps TCP; refused where it c
 from __future__ import annotations
 
 import json
+import selectors
 import signal
 import socket
 import statistics
 import subprocess
 import sys
+import threading
 import time
 from collections import deque
 from pathlib import Path
 
+import msgspec
 import pytest
+import zenoh
 from hypothesis import given
 from hypothesis import strategies as st
 
-from cross import compose, link_gate, links
+from cross import compose, link_flow, link_gate, links
 from cross.config import SessionConfig, from_env, to_env
 from cross.session import open_session
 from cross_harness import child_env
@@ -284,3 +288,261 @@ def test_only_a_udp_endpoint_paired_with_a_tcp_one_is_gated():
         assert gates.endpoints[0] == f"udp/127.0.0.1:{gate.port}?rel=0" and len(set(gates.gates.values())) == 1
     finally:
         gates.close()
+
+
+# zenoh transport messages as the gate tells them apart: by their first byte (cross.link_flow)
+INIT_SYN, INIT_ACK, OPEN_SYN, OPEN_ACK, CLOSE, FRAME = b"\x01syn", b"\x21ack", b"\x02syn", b"\x22ack", b"\x03\x00", b"\x05data"
+
+
+def _received(sock: socket.socket, timeout_s: float) -> list[tuple[bytes, tuple]]:
+    """Every datagram ``sock`` gets within ``timeout_s``."""
+    out, deadline = [], time.monotonic() + timeout_s
+    while True:
+        sock.settimeout(max(deadline - time.monotonic(), 0.001))
+        try:
+            out.append(sock.recvfrom(100))
+        except TimeoutError:
+            return out
+
+
+@pytest.fixture
+def gate_and_ends():
+    """A gate to a fake team hub (``team``) and a fake local link (``link``), both UDP sockets."""
+    with socket.socket(type=socket.SOCK_DGRAM) as team, socket.socket(type=socket.SOCK_DGRAM) as link:
+        team.bind(("127.0.0.1", 0))
+        gate = link_gate.UdpGate("127.0.0.1:{}".format(team.getsockname()[1]))
+        try:
+            yield gate, team, link
+        finally:
+            gate.close()
+
+
+@pytest.mark.parametrize("datagram, kind", [(INIT_SYN, "init-syn"), (INIT_ACK, "init-ack"), (OPEN_SYN, "open-syn"),
+                                            (OPEN_ACK, "open-ack"), (CLOSE, "close"), (FRAME, "frame"), (b"", "empty")])
+def test_the_gate_tells_a_datagram_by_the_zenoh_message_it_starts_with(datagram, kind):
+    assert link_flow.kind_of(datagram) == kind
+
+
+def test_an_unanswered_init_syn_is_sent_again_from_a_new_socket_and_the_first_answer_carries_the_link(gate_and_ends):
+    gate, team, link = gate_and_ends
+    gate.admits = True
+    link.sendto(INIT_SYN, ("127.0.0.1", gate.port))
+    first = _received(team, link_flow.RESEND_S * 0.8)
+    again = _received(team, link_flow.RESEND_S * 1.5)
+    assert [d for d, _ in first] == [INIT_SYN] and again and again[0][0] == INIT_SYN, (first, again)
+    assert again[0][1] != first[0][1], "sent again from another address: a new handshake at the team hub"
+    team.sendto(INIT_ACK, again[0][1])  # the second socket's answer comes first
+    team.sendto(INIT_ACK, first[0][1])  # the first one's, late
+    assert [d for d, _ in _received(link, 0.3)] == [INIT_ACK], "one answer down, the first"
+    _received(team, 0.01)
+    link.sendto(OPEN_SYN, ("127.0.0.1", gate.port))
+    opens = _received(team, link_flow.RESEND_S * 1.5)
+    assert [d for d, _ in opens] == [OPEN_SYN, OPEN_SYN], opens
+    assert {a for _, a in opens} == {again[0][1]}, "the open-syn goes where the init-ack came from, again there"
+    team.sendto(OPEN_ACK, again[0][1])
+    assert [d for d, _ in _received(link, 0.3)] == [OPEN_ACK]
+    team.sendto(FRAME, again[0][1])
+    assert [d for d, _ in _received(link, 0.3)] == [FRAME]
+    assert all(d != OPEN_SYN for d, _ in _received(team, link_flow.RESEND_S * 2)), "nothing sent again once answered"
+
+
+def test_an_init_syn_is_never_sent_again_more_than_twice(gate_and_ends):
+    gate, team, link = gate_and_ends
+    gate.admits = True
+    link.sendto(INIT_SYN, ("127.0.0.1", gate.port))
+    sent = _received(team, link_flow.RESEND_S * (link_flow.RESENDS + 2))
+    assert [d for d, _ in sent] == [INIT_SYN] * (1 + link_flow.RESENDS)
+    assert len({a for _, a in sent}) == 1 + link_flow.RESENDS
+
+
+def test_an_init_syn_no_tcp_link_let_pass_is_held_and_sent_when_one_is_up_and_a_stale_one_told_to_close(gate_and_ends):
+    gate, team, link = gate_and_ends
+    link.sendto(INIT_SYN, ("127.0.0.1", gate.port))
+    assert _received(team, link_gate._HOLD_S / 2) == [], "nothing reaches the team hub while no TCP link is up"
+    gate.admits = True
+    assert [d for d, _ in _received(team, 0.15)] == [INIT_SYN], "released when the TCP link is up"
+    gate.admits = False
+    with socket.socket(type=socket.SOCK_DGRAM) as later:
+        later.sendto(INIT_SYN, ("127.0.0.1", gate.port))
+        time.sleep(link_gate._HOLD_S + 0.2)  # zenoh gives a handshake one second: an answer now might come too late
+        _received(team, 0.01)
+        gate.admits = True
+        assert _received(team, 0.3) == [], "a stale init-syn is not sent"
+        assert [d for d, _ in _received(later, 0.3)] == [CLOSE], "its link is told to close (zenoh then tries anew)"
+        later.sendto(CLOSE, ("127.0.0.1", gate.port))  # zenoh closes it, saying so
+        assert _received(team, 0.3) == [], "a link the gate never let through closes without a word upstream"
+
+
+def test_a_close_lost_on_the_way_is_sent_again_while_the_team_hub_still_sends_on_the_link(gate_and_ends):
+    gate, team, link = gate_and_ends
+    gate.admits = True
+    link.sendto(INIT_SYN, ("127.0.0.1", gate.port))
+    _, upstream = team.recvfrom(100)
+    team.sendto(INIT_ACK, upstream)
+    link.sendto(OPEN_SYN, ("127.0.0.1", gate.port))
+    assert link.recvfrom(100)[0] == INIT_ACK and team.recvfrom(100)[0] == OPEN_SYN
+    team.sendto(FRAME, upstream)  # the team hub took the link for open: its open-ack was lost
+    assert link.recvfrom(100)[0] == FRAME
+    link.sendto(CLOSE, ("127.0.0.1", gate.port))  # zenoh fails the link on that frame
+    assert team.recvfrom(100)[0] == CLOSE
+    _received(team, 0.1)
+    team.sendto(FRAME, upstream)  # that Close was lost
+    assert [d for d, _ in _received(team, 0.2)] == [CLOSE], "sent again"
+    assert _received(link, 0.1) == [], "nothing more goes down a closed link"
+    team.sendto(CLOSE, upstream)
+    assert _received(team, 0.2) == [], "never a Close for a Close"
+    time.sleep(link_flow.CLOSE_REPEAT_S)
+    team.sendto(FRAME, upstream)
+    team.sendto(FRAME, upstream)
+    assert [d for d, _ in _received(team, 0.2)] == [CLOSE], "at most one per CLOSE_REPEAT_S"
+
+
+class _ScriptedUdpRelay:
+    """A UDP relay on ``port`` to ``target`` (one upstream socket per client) that drops, once
+    each, the datagrams named in ``drops`` (``("up" or "down", kind)``, cross.link_flow's kinds)."""
+
+    def __init__(self, port: int, target: int, drops: list[tuple[str, str]]) -> None:
+        self.drops, self.dropped = list(drops), []
+        self._target = ("127.0.0.1", target)
+        self._listen = socket.socket(type=socket.SOCK_DGRAM)
+        self._listen.bind(("127.0.0.1", port))
+        self._up: dict[tuple, socket.socket] = {}
+        self._selector = selectors.DefaultSelector()
+        self._selector.register(self._listen, selectors.EVENT_READ)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _passes(self, way: str, data: bytes) -> bool:
+        if (way, kind := link_flow.kind_of(data)) in self.drops:
+            self.drops.remove((way, kind))
+            self.dropped.append((way, kind))
+            return False
+        return True
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            for key, _ in self._selector.select(0.05):
+                data, sender = key.fileobj.recvfrom(65536)
+                if key.fileobj is self._listen:
+                    if sender not in self._up:
+                        self._up[sender] = socket.socket(type=socket.SOCK_DGRAM)
+                        self._up[sender].connect(self._target)
+                        self._selector.register(self._up[sender], selectors.EVENT_READ, sender)
+                    if self._passes("up", data):
+                        self._up[sender].send(data)
+                elif self._passes("down", data):
+                    self._listen.sendto(data, key.data)
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(5)
+        for sock in [self._listen, *self._up.values()]:
+            sock.close()
+
+
+class _Timed:
+    """A session's link events to one protocol, timed: (monotonic time, added)."""
+
+    def __init__(self, session, protocol: str, not_port: int | None = None) -> None:
+        self.events: deque[tuple[float, bool]] = deque()
+        self._protocol, self._not_port = protocol, not_port
+        self._listener = session.info.declare_link_events_listener(self._on, history=True)
+
+    def _on(self, event) -> None:
+        if str(event.link.dst).startswith(f"{self._protocol}/") and not (
+                self._not_port and f":{self._not_port}" in str(event.link.src) + str(event.link.dst)):
+            self.events.append((time.monotonic(), "PUT" in str(event.kind)))
+
+
+def _hubs_through(relay_port: int, team_port: int, robot_port: int):
+    """The team hub's and a robot hub's configs, the robot's links through ``relay_port``."""
+    team = SessionConfig(mode="router", listen=links.paired([f"tcp/127.0.0.1:{team_port}"], False), connect=[])
+    robot = SessionConfig(mode="router", listen=[f"tcp/127.0.0.1:{robot_port}"],
+                          connect=links.paired([f"tcp/127.0.0.1:{relay_port}"], True))
+    return team, robot
+
+
+@pytest.mark.slow
+def test_a_udp_handshake_whose_init_syn_and_open_syn_are_lost_still_opens_on_its_first_try():
+    """The robot hub's UDP link through a relay that loses its first init-syn and its first
+    open-syn: each is sent again by the gate, and the link opens within a second of the TCP link
+    (zenoh alone would fail two tries of a second each, and wait between them)."""
+    team_port, relay_port, robot_port = _port_free_for_both(), _port_free_for_both(), _port_free_for_both()
+    tcp = _relay(relay_port, team_port, "--delay-ms", "0", "--loss", "0")
+    udp = _ScriptedUdpRelay(relay_port, team_port, [("up", "init-syn"), ("up", "open-syn")])
+    team, robot = _hubs_through(relay_port, team_port, robot_port)
+    try:
+        with open_session(team), open_session(robot) as robot_hub:
+            seen = {p: _Timed(robot_hub, p, not_port=robot_port) for p in ("tcp", "udp")}
+            assert _until(lambda: seen["udp"].events, 15), "the UDP link never opened"
+            tcp_up, udp_up = seen["tcp"].events[0][0], seen["udp"].events[0][0]
+    finally:
+        udp.close()
+        _stopped(tcp)
+    assert udp.dropped == [("up", "init-syn"), ("up", "open-syn")]
+    assert udp_up - tcp_up < 1.0, f"the UDP link opened {udp_up - tcp_up:.2f} s after the TCP link"
+
+
+@pytest.mark.slow
+def test_a_udp_link_whose_open_ack_and_close_are_lost_is_closed_at_the_team_hub_soon():
+    """The team hub's open-ack and then the robot hub's Close are lost: the team hub takes the
+    link for open and sends its best effort there, the robot hub fails it on the first frame.
+    The gate sends the Close again while the team hub still sends: the team hub lets the link go
+    in well under the lease (3 s here), and a UDP link opens beside the TCP one."""
+    team_port, relay_port, robot_port = _port_free_for_both(), _port_free_for_both(), _port_free_for_both()
+    tcp = _relay(relay_port, team_port, "--delay-ms", "0", "--loss", "0")
+    udp = _ScriptedUdpRelay(relay_port, team_port, [("down", "open-ack"), ("up", "close")])
+    team, robot = _hubs_through(relay_port, team_port, robot_port)
+    team, robot = (msgspec.structs.replace(cfg, lease_s=3.0) for cfg in (team, robot))
+    near = SessionConfig(mode="client", listen=[], connect=[f"tcp/127.0.0.1:{robot_port}"])
+    try:
+        with open_session(team) as hub, open_session(robot) as robot_hub, open_session(near) as client:
+            at_team = _Timed(hub, "udp")
+            at_robot = _Timed(robot_hub, "udp", not_port=robot_port)
+            client.declare_subscriber("links/clock", lambda s: None)
+            clock = hub.declare_publisher("links/clock", reliability=zenoh.Reliability.BEST_EFFORT)
+            deadline = time.monotonic() + 20
+            while time.monotonic() < deadline and not at_robot.events:
+                clock.put(b"tick")  # what the team hub sends every tick
+                time.sleep(0.05)
+            team_links = list(at_team.events)
+    finally:
+        udp.close()
+        _stopped(tcp)
+    assert udp.dropped == [("down", "open-ack"), ("up", "close")], udp.dropped
+    assert at_robot.events, "no UDP link opened at the robot hub"
+    assert [added for _, added in team_links[:3]] == [True, False, True], team_links
+    held_s = team_links[1][0] - team_links[0][0]
+    assert held_s < 1.0, f"the team hub kept the link the robot hub had closed {held_s:.2f} s"
+
+
+@pytest.mark.parametrize("up_in_zenoh", [False, True])
+def test_a_link_zenoh_gave_up_on_after_its_open_syn_is_closed_at_the_team_hub_when_zenoh_tries_anew(
+        gate_and_ends, up_in_zenoh):
+    """zenoh drops a link whose second ran out without a word; the team hub may have taken it
+    for open (its open-ack late): the gate closes it there when zenoh tries a new link. A link
+    zenoh has up (its link events say) is left alone."""
+    gate, team, link = gate_and_ends
+    gate.admits = True
+    link.sendto(INIT_SYN, ("127.0.0.1", gate.port))
+    _, upstream = team.recvfrom(100)
+    team.sendto(INIT_ACK, upstream)
+    assert link.recvfrom(100)[0] == INIT_ACK
+    link.sendto(OPEN_SYN, ("127.0.0.1", gate.port))
+    team.recvfrom(100)
+    team.sendto(OPEN_ACK, upstream)  # too late, or not: zenoh's link events tell
+    assert link.recvfrom(100)[0] == OPEN_ACK
+    if up_in_zenoh:
+        gate.up.add(link.getsockname()[1])
+    _received(team, 0.05)
+    with socket.socket(type=socket.SOCK_DGRAM) as anew:
+        anew.sendto(INIT_SYN, ("127.0.0.1", gate.port))
+        got = _received(team, 0.1)
+        assert (INIT_SYN, upstream) not in got and [d for d, _ in got].count(INIT_SYN) == 1, got
+        if up_in_zenoh:
+            assert CLOSE not in [d for d, _ in got], got
+            return
+        assert [(d, a) for d, a in got if d == CLOSE] == [(CLOSE, upstream)], got
+        team.sendto(FRAME, upstream)  # the team hub did not hear it
+        assert [d for d, _ in _received(team, 0.1)].count(CLOSE) == 1, "sent again while it still sends"

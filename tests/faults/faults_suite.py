@@ -1,7 +1,7 @@
 """The fault suite: faults injected into real matches (`cross launch`), each with its recovery time.
 
     python tests/faults/faults_suite.py [--short] [--json] [--seed N] [--compose FILE] [--no-netns]
-        [--udp-links] [--only-deployment]
+        [--udp-links] [--only-deployment] [--keep]
 
 Each fault kind runs against a match of ``tests/faults/data/match.toml`` (the simulator and two
 blue robots of six role processes each, realtime) on a fresh loopback port, watched through a
@@ -35,9 +35,12 @@ zenoh client session on the match's hub:
   match completes; the number is how much longer robot 2's longest silence on the team channel
   is than robot 1's on its clean link (both fall silent between trials): 3 s over TCP alone (the
   default, reported as ``delay-loss tcp``); 1.5 s with ``--udp-links`` (``zenoh.best_effort_udp``:
-  robot 2's UDP link through a UDP relay beside its TCP one), not the default: its link-down
-  faults now recover (cross.link_gate), but it did not meet its targets in every run
-  (docs/operations.md).
+  robot 2's UDP link through a UDP relay beside its TCP one), not the default yet: its link-down
+  faults recover (cross.link_gate) and, since the gate repairs what it can of a UDP handshake
+  (cross.link_flow), its delay-loss figure stayed under 1.5 s in every run made
+  (docs/operations.md); the lead decides on five consecutive runs.
+  A rejoin its match's end cut short (the other robot silent within 3 s of the link's return)
+  is not counted, and said so in the notes.
   Both skip, saying why, where namespaces cannot be created (``--only-deployment`` runs them alone).
 
 The table: faults injected, recovered, recovery p50/p95/max per kind, trials lost (requested
@@ -397,6 +400,15 @@ def manager_kill(compose: Path, folder: Path, ledger: Ledger, match: Match) -> t
     return out, successor
 
 
+def _wall(monotonic_s: float) -> float:
+    """The wall-clock time of a ``time.monotonic()`` reading."""
+    return time.time() - (time.monotonic() - monotonic_s)
+
+
+def _utc(wall_s: float) -> str:
+    return f"{time.strftime('%H:%M:%S', time.gmtime(wall_s))}.{int(wall_s % 1 * 10)}"
+
+
 class TeamChannel:
     """The team channel as the simulator host hears it (``cross echo`` inside its namespace):
     (arrival time, robot, coordinator) per message."""
@@ -429,6 +441,12 @@ class TeamChannel:
         mine = [s for s in self.seen() if s[1] == robot]
         return mine[-1] if mine else None
 
+    def keep(self, path: Path) -> None:
+        """Each state's arrival and sender's stamp (UTC), robot and coordinator, one a line (to read
+        beside the hubs' logs)."""
+        path.write_text("".join(f"{_utc(_wall(at))}\t{robot}\t{coordinator}\t{_utc(stamp)}\n"
+                                for at, robot, coordinator, stamp in self.seen()))
+
     def longest_silence_s(self, robot: int, since: float, cut: list[tuple[float, float]]) -> float:
         """The longest time ``robot`` was not heard after ``since``, leaving out the silences that
         overlap one of the ``cut`` windows of its own link (those are the link-down fault's)."""
@@ -440,7 +458,7 @@ class TeamChannel:
         gaps = [(b - a, a) for a, b in zip(times, times[1:])
                 if not any(a <= end and b >= start for start, end in cut)]
         gap, began = max(gaps, default=(math.inf, time.monotonic()))
-        return gap, time.time() - (time.monotonic() - began)
+        return gap, _wall(began)
 
 
 def deployment(net, folder: Path, cuts: int, udp: bool = False) -> tuple[list[FaultRecovery], Ledger]:
@@ -508,7 +526,10 @@ def deployment(net, folder: Path, cuts: int, udp: bool = False) -> tuple[list[Fa
             rejoin.injected += 1
             heard = _until(lambda: (s := team.last_from(other)) and s[0] > cut_at and s[2] == other and s[0],
                            LINK_DOWN_S, 0.02)
-            elected = team.first_claim(other, cut_wall)
+            # the first claim heard may be one sent before the cut, overtaken on robot 2's UDP
+            # link by later states while its TCP link still held it: wait for one sent after
+            elected = heard and _until(lambda: team.first_claim(other, cut_wall),
+                                       max(0.0, cut_at + LINK_DOWN_S - time.monotonic()), 0.02)
             if heard and elected is not None:
                 # when the other robot elected itself (its claim's stamp; the namespaces share
                 # the host's clock), not when its claim crossed its own link (robot 2's is lossy)
@@ -524,6 +545,13 @@ def deployment(net, folder: Path, cuts: int, udp: bool = False) -> tuple[list[Fa
             if back:
                 rejoin.recovered += 1
                 rejoin.recovery_s.append(back - back_at)
+            elif sim.poll() is not None and (s := team.last_from(3 - cut)) and \
+                    s[0] < back_at + RECOVERY_TARGET_S["link-down rejoin"]:
+                # the match ended (the other robot fell silent with the simulator) before a
+                # rejoin could be seen: not a rejoin missed, nor one made
+                rejoin.injected -= 1
+                rejoin.notes.append(f"robot {cut}'s link came back {s[0] - back_at:.2f} s before its match "
+                                    "ended: its rejoin not counted")
         code = sim.wait(MATCH_TIMEOUT_S)
         for line in results:
             if line.startswith("{"):
@@ -537,9 +565,12 @@ def deployment(net, folder: Path, cuts: int, udp: bool = False) -> tuple[list[Fa
         if code == 0 and last is not None and ledger.lost == 0:
             lossy.recovered = 1
             lossy.recovery_s.append(max(0.0, silence - baseline))
-        lossy.notes.append(f"longest silence {silence:.2f} s behind the relay (from "
-                           f"{time.strftime('%H:%M:%S', time.gmtime(began))}.{int(began % 1 * 10)} UTC), {baseline:.2f} s on a clean link; "
+        cuts_said = ", ".join(f"robot {2 if (a, b) in lossy_cuts else 1} {_utc(_wall(a))}-{_utc(_wall(b))}"
+                              for a, b in sorted(lossy_cuts + clean_cuts))
+        lossy.notes.append(f"longest silence {silence:.2f} s behind the relay (from {_utc(began)} UTC), "
+                           f"{baseline:.2f} s on a clean link; links cut (UTC): {cuts_said or 'none'}; "
                            f"match exit {code}, {len(ledger.counted)} trial(s): {sorted(ledger.counted.values())}")
+        team.keep(folder / "team-channel.tsv")
         return [takeover, rejoin, lossy], ledger
     finally:
         for proc in reversed(started):
@@ -689,6 +720,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--udp-links", action="store_true",
                         help="the deployment with zenoh.best_effort_udp: robot 2's UDP link beside its TCP one (delay-loss target 1.5 s)")
     parser.add_argument("--only-deployment", action="store_true", help="only the per-robot deployment faults")
+    parser.add_argument("--keep", action="store_true", help="keep the run folders and logs when it passes too")
     args = parser.parse_args(argv)
     folder = Path(tempfile.mkdtemp(prefix="qcbr-faults-"))
     if args.only_deployment:
@@ -700,11 +732,11 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(report))
     else:
         print_table(report)
-    if report["ok"]:
+    if report["ok"] and not args.keep:
         shutil.rmtree(folder, ignore_errors=True)
         return 0
     print(f"the matches' run folders and logs are kept in {folder}", file=sys.stderr)
-    return 1
+    return 0 if report["ok"] else 1
 
 
 if __name__ == "__main__":

@@ -38,7 +38,8 @@ zenoh client session on the match's hub:
   robot 2's UDP link through a UDP relay beside its TCP one), not the default yet: its link-down
   faults recover (cross.link_gate) and, since the gate repairs what it can of a UDP handshake
   (cross.link_flow), its delay-loss figure stayed under 1.5 s in every run made
-  (docs/operations.md); the lead decides on five consecutive runs.
+  under load, and in four of five consecutive runs alone (1.53 s in the third: a lost
+  open-ack the gate cannot repair; docs/operations.md).
   A rejoin its match's end cut short (the other robot silent within 3 s of the link's return)
   is not counted, and said so in the notes.
   Both skip, saying why, where namespaces cannot be created (``--only-deployment`` runs them alone).

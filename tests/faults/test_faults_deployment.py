@@ -4,8 +4,8 @@ endpoints. A match runs to completion through the coordinator's link cut for 10 
 robot elects itself within 3 s, the cut one rejoins within 3 s of the link coming back), with
 100 ms delay and 20 % loss on robot 2's link through the relay (TCP: the suite's default path;
 zenoh.best_effort_udp's is `faults_suite.py --udp-links`: its link-down faults recover since
-cross.link_gate, and its 1.5 s bound held in every run since cross.link_flow, but it is not yet
-asserted here: the lead takes five consecutive runs first, docs/operations.md)."""
+cross.link_gate, and its 1.5 s bound held in four of five consecutive runs alone since
+cross.link_flow, not five, so it is not asserted here: docs/operations.md)."""
 
 from __future__ import annotations
 

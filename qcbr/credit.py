@@ -36,8 +36,6 @@ ORIGINS: tuple[str, ...] = get_args(Origin)
 Z = 1.96
 #: What a shot on target that did not score adds to the success count, unless a policy says.
 SHOT_WEIGHT = 0.5
-#: What each outcome adds to the success count.
-SUCCESS_WEIGHT = {"goal": 1.0, "shot": SHOT_WEIGHT, "lost": 0.0, "out": 0.0, "blocked": 0.0, "timeout": 0.0}
 
 Count = Annotated[int, msgspec.Meta(ge=0)]
 #: A scene context: a short string naming the kind of scene a play was decided in (how it is made is
@@ -97,7 +95,7 @@ class CaseRecord(msgspec.Struct, frozen=True, omit_defaults=True, forbid_unknown
 
 def credited(credit: Credit, outcome: Outcome) -> Credit:
     """``credit`` with one more play that ended in ``outcome`` (an unknown outcome: QcbrError)."""
-    if outcome not in SUCCESS_WEIGHT:
+    if outcome not in OUTCOMES:
         raise QcbrError(f"unknown outcome {outcome!r} (expected one of {'|'.join(OUTCOMES)})")
     return msgspec.structs.replace(credit, **{outcome: getattr(credit, outcome) + 1})
 

@@ -265,7 +265,8 @@ def test_without_a_stream_the_viewer_reads_every_message_and_adds_the_robots_to_
     with viewer("--listen", "127.0.0.1:0", "--zenoh-connect", endpoint) as (proc, url):
         feeder.start()
         try:
-            frame = state_frame_until(url, lambda f: f["truth"] and f["robots"], 30)
+            # the robot is listed from its first message, pose or intent: wait for both
+            frame = state_frame_until(url, lambda f: f["truth"] and f["robots"] and "pose" in f["robots"][0], 30)
             assert frame and frame["source"] == "messages", frame
             assert frame["robots"][0]["pose"]["x_m"] == -1.0 and frame["robots"][0]["age_s"]["pose"] < 0.5
             snapshots.set()

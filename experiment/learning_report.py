@@ -30,12 +30,16 @@ def curve(records: list[TrialRecord], cells: dict[str, tuple[str, int]]) -> list
 def final_bases(folders: dict[str, Path]) -> list[dict]:
     """Per strategy and robot, the case base of its newest snapshot: how many cases, by origin,
     how many maintenance deleted (forgotten, or evicted to keep the bound: the base's own
-    counts, so right whatever the stream started from), and utility quantiles."""
+    counts, so right whatever the stream started from), and utility quantiles (a shot weighted as
+    the stream's ``learning.policy.shot_weight`` says)."""
+    from experiment.strategy_cells import parse_strategy, team_params_of
     from qcbr.casebase_io import load_learned
-    from qcbr.credit import utility
+    from qcbr.credit import SHOT_WEIGHT, utility
 
     rows = []
     for strategy, folder in folders.items():
+        learning = team_params_of(parse_strategy(strategy)[1]).get("learning", {})
+        shot_weight = float(learning.get("policy.shot_weight", SHOT_WEIGHT))
         snapshots = sorted(p for p in (folder / "snapshots").glob("[0-9]*") if p.is_dir())
         if not snapshots:
             continue
@@ -45,7 +49,8 @@ def final_bases(folders: dict[str, Path]) -> list[dict]:
             for case in base.cases.cases:
                 record = base.records.get(case.id)
                 origins[record.origin if record else "authored"] += 1
-            utilities = [utility(base.records[c.id].credit) if c.id in base.records else 0.0 for c in base.cases.cases]
+            utilities = [utility(base.records[c.id].credit, shot_weight) if c.id in base.records else 0.0
+                         for c in base.cases.cases]
             rows.append({"strategy": strategy, "robot": path.stem, "training_trials": int(snapshots[-1].name),
                          "cases": len(base.cases.cases), **origins,
                          "forgotten": base.forgotten + base.evicted,

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from qcbr.credit import ORIGINS, OUTCOMES, wilson, utility
+from qcbr.credit import ORIGINS, OUTCOMES, SHOT_WEIGHT, wilson, utility
 from qcbr.learned import LearnedCaseBase
 
 #: How many cases the most-used and most-failing lists name.
@@ -21,7 +21,7 @@ def quantiles(values: list[float]) -> dict[str, float]:
     return {name: float(v) for name, v in zip(QUANTILES, q)}
 
 
-def learning_summary(base: LearnedCaseBase) -> dict:
+def learning_summary(base: LearnedCaseBase, shot_weight: float = SHOT_WEIGHT) -> dict:
     """``{"step", "plays", "credited", "forgotten", "evicted", "contexts", "origins", "utility",
     "age", "most_used", "most_failing"}``.
 
@@ -31,11 +31,13 @@ def learning_summary(base: LearnedCaseBase) -> dict:
     many of them its case was played in). ``origins`` counts every case (a case without a record is authored); ``utility`` and ``age``
     are quantiles over every case. ``most_used`` are the :data:`SHOWN_CASES` cases with the most
     plays (ties in case-base order); ``most_failing`` those with a failed play, the lowest Wilson
-    upper bound of the success rate first (the surest failures), then the most plays.
+    upper bound of the success rate first (the surest failures), then the most plays. A shot on
+    target counts ``shot_weight`` of a goal in utilities and bounds, as the learning policy's
+    ``shot_weight`` does.
     """
     cases = base.cases.cases
     records = [base.record(c.id) for c in cases]
-    rows = [_row(c.id, rec, base.step - rec.created) for c, rec in zip(cases, records)]
+    rows = [_row(c.id, rec, base.step - rec.created, shot_weight) for c, rec in zip(cases, records)]
     used = [r for r in rows if r["uses"]]
     failed = [r for r in used if r["uses"] > r["goal"] + r["shot"]]
     return {
@@ -53,8 +55,8 @@ def learning_summary(base: LearnedCaseBase) -> dict:
     }
 
 
-def _row(case_id: str, rec, age: int) -> dict:
+def _row(case_id: str, rec, age: int, shot_weight: float) -> dict:
     c = rec.credit
     return {"id": case_id, "origin": rec.origin, "age": age, "uses": c.uses, "contexts": len(rec.contexts),
-            "utility": utility(c), "upper": wilson(c.successes, c.uses)[1],
+            "utility": utility(c, shot_weight), "upper": wilson(c.successes_at(shot_weight), c.uses)[1],
             **{name: getattr(c, name) for name in OUTCOMES}}

@@ -12,10 +12,22 @@ import numpy as np
 from qcbr.casebase_io import load_casebase, load_learned, save_casebase
 from qcbr.cases import Case, CaseBase, Problem, reordered
 from qcbr.cli.output import emit
+from qcbr.credit import SHOT_WEIGHT
 from qcbr.errors import QcbrError
 from qcbr.generate import generate_casebase
 from qcbr.learned_stats import learning_summary
 from qcbr.mirror import augment
+
+
+def _fraction(text: str) -> float:
+    """An argparse type: a number in [0, 1]."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number in [0, 1], got {text!r}") from None
+    if not 0.0 <= value <= 1.0:
+        raise argparse.ArgumentTypeError(f"expected a number in [0, 1], got {text!r}")
+    return value
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -31,6 +43,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                                       "which cases share a problem, and what a learned base learned")
     s.add_argument("file")
     s.add_argument("--json", action="store_true", help="print JSON")
+    s.add_argument("--shot-weight", type=_fraction, default=SHOT_WEIGHT, metavar="W",
+                   help="what a shot on target that did not score counts for in utilities, as the "
+                        f"learning policy's shot_weight (default {SHOT_WEIGHT})")
     s.set_defaults(handler=stats)
 
     m = cmds.add_parser("mirror", help="write the case base followed by its left-right mirror")
@@ -95,7 +110,7 @@ def stats(args: argparse.Namespace) -> int:
         *([f"... {len(clashes) - SHOWN_CONFLICTS} more"] if len(clashes) > SHOWN_CONFLICTS else []),
     ])
     if lb.records:
-        out["learning"] = learning_summary(lb)
+        out["learning"] = learning_summary(lb, args.shot_weight)
         human = "\n".join([human, *_learning_lines(out["learning"])])
     emit(out, args.json, human)
     return 0

@@ -80,3 +80,21 @@ def test_the_final_case_base_table_counts_what_maintenance_deleted_whatever_the_
     save_learned(base, str(tmp_path / "snapshots" / "000100" / "blue-1.json"))
     (row,) = final_bases({"qcbr": tmp_path})
     assert (row["robot"], row["training_trials"], row["cases"], row["authored"], row["forgotten"]) == ("blue-1", 100, 1, 1, 4)
+
+
+def test_the_final_case_base_utilities_weigh_a_shot_as_the_stream_does(tmp_path):
+    from experiment.learning_report import final_bases
+    from qcbr.casebase_io import save_learned
+    from qcbr.cases import Case, CaseBase, Kick, Problem, Solution
+    from qcbr.learned import credit, learned
+
+    one = Case(id="shooter", problem=Problem(teammates=(), ball="f,c", opponents=()),
+               solution=Solution(coordinator=(Kick(),), teammates=()))
+    base = learned(CaseBase(cases=(one,)))
+    for _ in range(10):
+        base = credit(base, "shooter", "shot")
+    (tmp_path / "snapshots" / "000100").mkdir(parents=True)
+    save_learned(base, str(tmp_path / "snapshots" / "000100" / "blue-1.json"))
+    (half,) = final_bases({"qcbr": tmp_path})
+    (goals,) = final_bases({"qcbr:learning.policy.shot_weight=0": tmp_path})
+    assert half["utility_q"][1] > 0.2 and goals["utility_q"] == [0.0, 0.0, 0.0]

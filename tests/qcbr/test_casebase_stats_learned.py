@@ -99,3 +99,14 @@ def test_stats_count_the_scene_contexts_of_credit_in_context(tmp_path):
     assert out["contexts"] == 2 and [(r["id"], r["contexts"]) for r in out["most_used"]] == [("g1", 2), ("g2", 1)]
     human = qcbr("casebase", "stats", str(path)).stdout
     assert "; credit in 2 scene contexts" in human and "  g1 (authored, age 4): 3 uses (goal 3) in 2 contexts," in human
+
+
+def test_stats_weigh_a_shot_as_the_policy_says(tmp_path):
+    path, _, _ = learned_file(tmp_path)  # g3: a shot and a ball out
+    rows = {w: {r["id"]: r for r in json.loads(qcbr("casebase", "stats", path, "--json", *a).stdout)["learning"]["most_used"]}
+            for w, a in ((0.5, ()), (0.0, ("--shot-weight", "0")))}
+    assert rows[0.5]["g3"]["utility"] == pytest.approx(utility(Credit(shot=1, out=1)))
+    assert rows[0.0]["g3"]["utility"] == 0.0 and rows[0.0]["g3"]["upper"] < rows[0.5]["g3"]["upper"]
+    assert rows[0.0]["g1"]["utility"] == rows[0.5]["g1"]["utility"]  # no shot, no difference
+    bad = qcbr("casebase", "stats", path, "--shot-weight", "2")
+    assert bad.returncode == 2 and "--shot-weight: expected a number in [0, 1], got '2'" in bad.stderr

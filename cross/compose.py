@@ -241,10 +241,19 @@ def node_session(compose: Compose) -> SessionConfig:
                          lease_s=z.lease_s, best_effort=best_effort)
 
 
+#: NumPy picks its vector code by the CPU at import, and its AVX-512 versions of the
+#: transcendental functions round differently from the AVX2 ones, so a seeded trial played on an
+#: AVX-512 machine ended otherwise than on an AVX2 one. Held at AVX2 (X86_V3), the children compute
+#: the same numbers on every x86-64 machine that has it.
+NUMERIC_ENV = {"NPY_DISABLE_CPU_FEATURES": "X86_V4 AVX512_ICL AVX512_SPR"}
+
+
 def node_runtime_env(compose: Compose) -> dict[str, str]:
-    """The zenoh runtime setting (``ZENOH_RUNTIME``) of the children, as ``zenoh.node_runtime``
-    chooses; the manager's own environment is laid over it."""
-    return {"ZENOH_RUNTIME": COMPACT_RUNTIME} if compose.zenoh.node_runtime == "compact" else {}
+    """The runtime settings of the children: NumPy's instruction set (:data:`NUMERIC_ENV`) and
+    the zenoh runtime (``ZENOH_RUNTIME``) as ``zenoh.node_runtime`` chooses; the manager's own
+    environment is laid over them."""
+    runtime = {"ZENOH_RUNTIME": COMPACT_RUNTIME} if compose.zenoh.node_runtime == "compact" else {}
+    return {**NUMERIC_ENV, **runtime}
 
 
 def _narrowest(compose: Compose, units: list[dict[str, Any]]) -> str:

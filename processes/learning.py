@@ -7,7 +7,9 @@ strategy's shipped base, every case authored. After each decision the
 :class:`~processes.strategies.play_judge.PlayJudge` names the plays that ended, and the
 :class:`Learner`
 
-- **revises**: credits an adopted case with its outcome (:func:`qcbr.learned.credit`);
+- **revises**: credits an adopted case with its outcome (:func:`qcbr.learned.credit`), and, when
+  the reactive play competes (``policy.reactive_competes``), the reactive play's own record with
+  the outcome of each of its plays;
 - **retains**: a reactive play, or a seeded variation of it (:mod:`exploration`), that scored
   becomes a case (:mod:`retained_case`), merged into a near-duplicate or added
   (:func:`qcbr.learned.retain`), and credited with its goal; an added case brings its mirror
@@ -40,8 +42,10 @@ from processes.strategies.scene_context import scene_context
 from qcbr.casebase_io import load_learned, save_learned
 from qcbr.cases import CaseBase
 from qcbr.errors import QcbrError
-from qcbr.learned import LearnedCaseBase, LearningPolicy, credit, learned, maintain, preference, retain, usable
+from qcbr.learned import (LearnedCaseBase, LearningPolicy, credit, keeping_reactive, learned, maintain, preference,
+                          retain, usable)
 from qcbr.mirror import mirror_case
+from qcbr.retrieval import REACTIVE_ID
 
 T = TypeVar("T")
 _log = logging.getLogger("processes.learning")
@@ -138,6 +142,8 @@ class Learner:
             self.base = load_learned(str(self.path)) if self.path.exists() else learned(strategy.retriever.casebase)
         except QcbrError as exc:
             raise ConfigError(f"learning: {exc}") from None
+        if self.policy.reactive_competes:
+            self.base = keeping_reactive(self.base)
         self._taught: CaseBase = strategy.retriever.casebase  # a missing file: the very retriever it has
         self._teach()
 
@@ -164,13 +170,14 @@ class Learner:
             if v.case.startswith(EXPLORE_PREFIX):
                 if v.outcome == "goal":
                     base = self._retain(base, v)
-            elif not v.fallback:
+                continue
+            if not v.fallback or base.reactive is not None:
                 before, context = base.step, self._context(v)
                 base = credit(base, v.case, v.outcome, context)
                 self.counts.credited += base.step > before
                 if base.step > before and self.outbox is not None:
                     self.outbox.tell_credit(v.case, v.outcome, context)
-            elif v.outcome == "goal":
+            if v.fallback and v.outcome == "goal":
                 base = self._retain(base, v)
         self._keep(base)
 
@@ -193,6 +200,8 @@ class Learner:
                     base, _ = retain(base, case, self.policy)
                     self.counts.received += 1
             held = {c.id for c in base.cases.cases}
+            if base.reactive is not None:
+                held.add(REACTIVE_ID)  # teammates' plays of the reactive fallback count too
             in_context = self.policy.context == "scene"
             for note in share.credits:
                 if note.case in held:

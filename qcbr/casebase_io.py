@@ -6,8 +6,10 @@
   :class:`~qcbr.credit.CaseRecord` of each case that has one, the learning step, and how many
   cases maintenance has deleted. ``qcbr-casebase/3`` is version 2 whose records may also hold
   credit per scene context (``contexts``); a base without any is written as version 2, so a
-  reader of version 2 still reads it. Every version is read everywhere; a version-1
-  file read as a learned base has every case authored and uncredited.
+  reader of version 2 still reads it. ``qcbr-casebase/4`` is version 3 with the record of the
+  reactive play's own plays (``reactive``), written only by a base that keeps one. Every version
+  is read everywhere; a version-1 file read as a learned base has every case authored and
+  uncredited.
 - A problem file is JSON ``{"problem": {...}}`` with the ``problem`` object of the case format, and
   optionally ``"metric": {...}`` (a :class:`~qcbr.cases.MetricScene`) for the metric baseline.
 
@@ -22,7 +24,7 @@ from __future__ import annotations
 import os
 import re
 import tempfile
-from typing import Annotated, Any, Literal, Optional, TypeVar
+from typing import Annotated, Any, Literal, Optional, TypeVar, Union
 
 import msgspec
 
@@ -34,7 +36,8 @@ from qcbr.learned import LearnedCaseBase, learned
 
 FORMAT_LEARNED = "qcbr-casebase/2"
 FORMAT_CONTEXTS = "qcbr-casebase/3"  # records with credit per context
-FORMATS = ("qcbr-casebase/1", FORMAT_LEARNED, FORMAT_CONTEXTS)
+FORMAT_REACTIVE = "qcbr-casebase/4"  # and the reactive play's record
+FORMATS = ("qcbr-casebase/1", FORMAT_LEARNED, FORMAT_CONTEXTS, FORMAT_REACTIVE)
 
 
 class ProblemFile(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
@@ -45,15 +48,16 @@ class ProblemFile(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
 
 
 class LearnedFile(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
-    """The contents of a ``qcbr-casebase/2`` or ``/3`` file, as written (records in case-base
-    order)."""
+    """The contents of a ``qcbr-casebase/2``, ``/3`` or ``/4`` file, as written (records in
+    case-base order)."""
 
-    format: Literal["qcbr-casebase/2", "qcbr-casebase/3"]
+    format: Literal["qcbr-casebase/2", "qcbr-casebase/3", "qcbr-casebase/4"]
     cases: tuple[Case, ...]
     records: dict[str, CaseRecord] = {}
     step: Annotated[int, msgspec.Meta(ge=0)] = 0
     forgotten: Annotated[int, msgspec.Meta(ge=0)] = 0
     evicted: Annotated[int, msgspec.Meta(ge=0)] = 0
+    reactive: Union[CaseRecord, msgspec.UnsetType] = msgspec.UNSET  # unset: not written at all
 
 
 class _Header(msgspec.Struct):
@@ -82,7 +86,7 @@ def load_learned(path: str) -> LearnedCaseBase:
         version = msgspec.json.decode(data, type=_Header).format
     except (msgspec.DecodeError, msgspec.ValidationError):
         version = None  # decoding as version 1 says what is wrong
-    if version not in (FORMAT_LEARNED, FORMAT_CONTEXTS):
+    if version not in FORMATS[1:]:
         return learned(_parse(path, data, CaseBase))
     file = _parse(path, data, LearnedFile)
     if version == FORMAT_LEARNED:
@@ -90,9 +94,13 @@ def load_learned(path: str) -> LearnedCaseBase:
         if held is not None:
             raise QcbrError(f"{path}: records[{held!r}].contexts: credit per context needs "
                             f"format {FORMAT_CONTEXTS!r}, the file says {FORMAT_LEARNED!r}")
+    reactive = None if file.reactive is msgspec.UNSET else file.reactive
+    if reactive is not None and version != FORMAT_REACTIVE:
+        raise QcbrError(f"{path}: reactive: the reactive play's record needs format "
+                        f"{FORMAT_REACTIVE!r}, the file says {version!r}")
     try:
         return LearnedCaseBase(cases=CaseBase(cases=file.cases), records=file.records, step=file.step,
-                               forgotten=file.forgotten, evicted=file.evicted)
+                               forgotten=file.forgotten, evicted=file.evicted, reactive=reactive)
     except QcbrError as err:
         raise QcbrError(f"{path}: {err}") from None
 
@@ -104,12 +112,19 @@ def save_casebase(casebase: CaseBase, path: str) -> None:
 
 def save_learned(base: LearnedCaseBase, path: str) -> None:
     """Write ``base`` as a ``qcbr-casebase/2`` file (``/3`` when a record holds credit per
-    context), atomically like :func:`save_casebase`; the records follow the case-base order, so
-    equal bases give equal files."""
+    context, ``/4`` when the base keeps the reactive play's record), atomically like
+    :func:`save_casebase`; the records follow the case-base order, so equal bases give equal
+    files."""
     records = {c.id: base.records[c.id] for c in base.cases.cases if c.id in base.records}
-    version = FORMAT_CONTEXTS if any(r.contexts for r in records.values()) else FORMAT_LEARNED
+    if base.reactive is not None:
+        version = FORMAT_REACTIVE
+    elif any(r.contexts for r in records.values()):
+        version = FORMAT_CONTEXTS
+    else:
+        version = FORMAT_LEARNED
     file = LearnedFile(format=version, cases=base.cases.cases, records=records, step=base.step,
-                       forgotten=base.forgotten, evicted=base.evicted)
+                       forgotten=base.forgotten, evicted=base.evicted,
+                       reactive=msgspec.UNSET if base.reactive is None else base.reactive)
     _write_atomic(msgspec.json.encode(file), path)
 
 

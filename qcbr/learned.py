@@ -4,7 +4,8 @@ A :class:`LearnedCaseBase` is a :class:`~qcbr.cases.CaseBase` with a :class:`~qc
 per case id (a case without one is authored and uncredited) and a learning ``step``, the number of
 plays credited so far. Every function returns a new base and leaves its argument alone:
 
-- :func:`credit` counts how an adopted case's play ended (step + 1);
+- :func:`credit` counts how an adopted case's play ended (step + 1), and, in a base that keeps
+  one (:func:`keeping_reactive`), how a play of the reactive fallback ended;
 - :func:`retain` adds a successful play's case, or merges it into a near-duplicate;
 - :func:`maintain` forgets the cases that keep failing and keeps the base within its bound;
 - :func:`usable` is the case base retrieval is given: the most useful cases first;
@@ -60,6 +61,11 @@ class LearningPolicy(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
       ``context_prior``: what a case's worth in a context starts from, before its plays there:
       ``"case"``, its overall worth (a case proven elsewhere is tried first, and has to fail here
       to give way); ``"flat"``, ``prior`` (what it earned elsewhere does not carry over).
+    - ``reactive_competes``: with ``rank_by_worth``, the reactive fallback keeps a record of its
+      own plays (:attr:`LearnedCaseBase.reactive`), credited like a case's, and retrieval plays
+      it instead of the applicable cases wherever it is worth more than each of those weighed,
+      by the same worth and in context by the same rule (:mod:`qcbr.preference`, "The reactive
+      play competes"); off: the reactive play is played only where no case applies.
     - ``shot_weight``: what a shot on target that did not score counts for in every worth,
       utility and forgetting test, as a fraction of a goal (:mod:`qcbr.credit`; 0: goals only).
     """
@@ -79,6 +85,7 @@ class LearningPolicy(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     context: Literal["none", "scene"] = "none"
     context_prior: Literal["case", "flat"] = "case"
     shot_weight: Fraction = SHOT_WEIGHT
+    reactive_competes: bool = False
 
     def __post_init__(self) -> None:
         # Meta bounds hold for decoded policies; this holds them for constructed ones too.
@@ -89,13 +96,18 @@ class LearningPolicy(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
             value = getattr(self, name)
             if not low <= value <= high:
                 raise QcbrError(f"learning policy {name} must be in [{low}, {high}], got {value!r}")
+        if self.reactive_competes and not self.rank_by_worth:
+            raise QcbrError("learning policy reactive_competes needs rank_by_worth: the reactive play "
+                            "competes in the ranking by worth")
 
 
 class LearnedCaseBase(msgspec.Struct, frozen=True):
     """Cases, their records by case id, and the learning step (plays credited so far).
 
     ``forgotten`` and ``evicted`` count the cases :func:`maintain` has deleted over the base's
-    history: forgotten because they kept failing, evicted to keep the bound.
+    history: forgotten because they kept failing, evicted to keep the bound. ``reactive`` is the
+    record of the reactive fallback's plays, kept only by a base that lets the reactive play
+    compete (:func:`keeping_reactive`; None: its plays are not counted).
     """
 
     cases: CaseBase
@@ -103,6 +115,7 @@ class LearnedCaseBase(msgspec.Struct, frozen=True):
     step: int = 0
     forgotten: int = 0
     evicted: int = 0
+    reactive: Optional[CaseRecord] = None
 
     def __post_init__(self) -> None:
         for name in ("step", "forgotten", "evicted"):
@@ -114,10 +127,11 @@ class LearnedCaseBase(msgspec.Struct, frozen=True):
                 raise QcbrError(f"records[{case_id!r}]: no case has this id")
             if rec.created > self.step:
                 raise QcbrError(f"records[{case_id!r}].created: {rec.created} is after step {self.step}")
-            named = [c.context for c in rec.contexts]
-            if len(set(named)) != len(named):
-                twice = next(k for k in named if named.count(k) > 1)
-                raise QcbrError(f"records[{case_id!r}].contexts: context {twice!r} is given twice")
+            _check_contexts(f"records[{case_id!r}]", rec)
+        if self.reactive is not None:
+            if self.reactive.origin != "authored" or self.reactive.created:
+                raise QcbrError("reactive: the reactive play's record has no origin or step of its own")
+            _check_contexts("reactive", self.reactive)
 
     def record(self, case_id: str) -> CaseRecord:
         """The record of ``case_id`` (authored and uncredited when it has none)."""
@@ -133,14 +147,30 @@ def learned(base: CaseBase) -> LearnedCaseBase:
     return LearnedCaseBase(cases=base, records={}, step=0)
 
 
+def keeping_reactive(base: LearnedCaseBase) -> LearnedCaseBase:
+    """``base`` keeping a record of the reactive fallback's plays (uncredited if it had none)."""
+    return base if base.reactive is not None else msgspec.structs.replace(base, reactive=AUTHORED)
+
+
+def _check_contexts(where: str, rec: CaseRecord) -> None:
+    named = [c.context for c in rec.contexts]
+    if len(set(named)) != len(named):
+        twice = next(k for k in named if named.count(k) > 1)
+        raise QcbrError(f"{where}.contexts: context {twice!r} is given twice")
+
+
 def credit(base: LearnedCaseBase, case_id: str, outcome: Outcome,
            context: Optional[str] = None) -> LearnedCaseBase:
     """Count one play of ``case_id`` that ended in ``outcome``, in all and, when given, in the
     scene ``context`` it was decided in; the step advances by one.
 
-    An id the base does not hold (the reactive fallback ``"reactive"``, or a case forgotten since
-    it was adopted) leaves the base unchanged.
+    The reactive fallback ``"reactive"`` is credited in :attr:`LearnedCaseBase.reactive` when the
+    base keeps it. An id the base does not hold (the reactive fallback otherwise, or a case
+    forgotten since it was adopted) leaves the base unchanged.
     """
+    if case_id == REACTIVE_ID and base.reactive is not None:
+        return msgspec.structs.replace(base, reactive=credited_in(base.reactive, outcome, context),
+                                       step=base.step + 1)
     if case_id == REACTIVE_ID or case_id not in _index(base.cases):
         credited(AUTHORED.credit, outcome)  # an unknown outcome is still an error
         return base
@@ -237,8 +267,9 @@ def usable(base: LearnedCaseBase, policy: LearningPolicy) -> CaseBase:
 
 def preference(base: LearnedCaseBase, policy: LearningPolicy) -> Optional[Preference]:
     """What retrieval weighs the applicable cases by, or None (``rank_by_worth`` off): every
-    credited case's worth (``policy.worth``), that of a case never played for the others, and
-    with ``policy.context = "scene"`` the worth of each case in each context it was played in."""
+    credited case's worth (``policy.worth``), that of a case never played for the others, with
+    ``policy.context = "scene"`` the worth of each case in each context it was played in, and
+    with ``policy.reactive_competes`` the reactive play's worth, from the base's record of it."""
     if not policy.rank_by_worth:
         return None
     lower = policy.worth == "lower"
@@ -252,14 +283,22 @@ def preference(base: LearnedCaseBase, policy: LearningPolicy) -> Optional[Prefer
     worth = {case_id: value(r.credit, policy.prior) for case_id, r in base.records.items() if r.credit.uses}
     in_context: dict[str, dict[str, float]] = {}
     flat = policy.context_prior == "flat"
-    if policy.context == "scene":
+    scene = policy.context == "scene"
+    if scene:
         for case_id, r in base.records.items():
             start = policy.prior if flat else worth.get(case_id, untried)
             for held in r.contexts:
                 in_context.setdefault(held.context, {})[case_id] = value(held.credit, start)
+    reactive, reactive_in_context = None, {}
+    if policy.reactive_competes:
+        r = base.reactive or AUTHORED
+        reactive = value(r.credit, policy.prior) if r.credit.uses else untried
+        start = policy.prior if flat else reactive
+        reactive_in_context = {held.context: value(held.credit, start) for held in r.contexts} if scene else {}
     return Preference(worth=worth, default=untried, depth=policy.rank_depth,
                       margin=None if policy.rank_margin < 0 else policy.rank_margin,
-                      in_context=in_context, local=policy.context == "scene" and flat)
+                      in_context=in_context, local=scene and flat,
+                      reactive=reactive, reactive_in_context=reactive_in_context)
 
 
 def _worth(c, policy: LearningPolicy) -> tuple[float, float]:

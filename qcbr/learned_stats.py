@@ -23,7 +23,7 @@ def quantiles(values: list[float]) -> dict[str, float]:
 
 def learning_summary(base: LearnedCaseBase, shot_weight: float = SHOT_WEIGHT) -> dict:
     """``{"step", "plays", "credited", "forgotten", "evicted", "contexts", "origins", "utility",
-    "age", "most_used", "most_failing"}``.
+    "age", "most_used", "most_failing", "reactive"}``.
 
     ``plays`` and ``credited`` are over the cases the base holds now; ``forgotten`` and
     ``evicted`` count the cases maintenance deleted (failing; over the bound); ``contexts`` how
@@ -33,7 +33,8 @@ def learning_summary(base: LearnedCaseBase, shot_weight: float = SHOT_WEIGHT) ->
     plays (ties in case-base order); ``most_failing`` those with a failed play, the lowest Wilson
     upper bound of the success rate first (the surest failures), then the most plays. A shot on
     target counts ``shot_weight`` of a goal in utilities and bounds, as the learning policy's
-    ``shot_weight`` does.
+    ``shot_weight`` does. ``reactive`` is the row of the reactive play's own record when the base
+    keeps one (the reactive play competes in the ranking), else None; it is in none of the rest.
     """
     cases = base.cases.cases
     records = [base.record(c.id) for c in cases]
@@ -52,6 +53,7 @@ def learning_summary(base: LearnedCaseBase, shot_weight: float = SHOT_WEIGHT) ->
         "age": quantiles([float(r["age"]) for r in rows]),
         "most_used": sorted(used, key=lambda r: -r["uses"])[:SHOWN_CASES],
         "most_failing": sorted(failed, key=lambda r: (r["upper"], -r["uses"]))[:SHOWN_CASES],
+        "reactive": None if base.reactive is None else _row("reactive", base.reactive, base.step, shot_weight),
     }
 
 

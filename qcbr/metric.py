@@ -62,7 +62,8 @@ class MetricRanked(msgspec.Struct, frozen=True):
 
 class MetricRetrieval(msgspec.Struct, frozen=True):
     """The outcome of one metric retrieval; ``teammates[s]`` is the scene teammate that takes the
-    place of the case's teammate ``s``. ``fallback`` means the reactive case."""
+    place of the case's teammate ``s``. ``fallback`` means the reactive case (``ranking`` then
+    empty, or the candidates the reactive play outweighed, as :class:`qcbr.retrieval.Retrieval`)."""
 
     case: Case
     fallback: bool
@@ -214,11 +215,13 @@ class MetricRetriever:
         need = max(self.top, 1, prefer.depth if prefer is not None else 1)
         rank = good[np.lexsort((keep[good], q[good], cost[good]))][:need]
         cases = self.casebase.cases
-        if prefer is not None:
-            k = prefer.pick([cases[block.index[keep[r]]].id for r in rank], None, context)
+        k = 0 if prefer is None else prefer.pick([cases[block.index[keep[r]]].id for r in rank], None, context)
+        if k:
             rank = np.concatenate((rank[k:k + 1], rank[:k], rank[k + 1:]))
         ranking = tuple(MetricRanked(id=cases[block.index[keep[r]]].id, sim=float(np.exp(-q[r])),
                                      cost_m=float(cost[r])) for r in rank)
+        if k is None:  # the reactive play is worth more here than each case weighed
+            return msgspec.structs.replace(metric_fallback(scene), ranking=ranking[: self.top])
         best = rank[0]
         mates = _assignment([[float(w[best]) for w in row] for row in walk])
         return MetricRetrieval(case=cases[block.index[keep[best]]], fallback=False,

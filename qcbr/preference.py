@@ -23,6 +23,14 @@ fail on a wing. A preference with ``in_context`` holds worths per scene context 
 -> case id -> worth), and a retrieval that names the query's context reads a case's worth there
 first. A case without a worth in that context is worth its overall worth, or, when ``local``,
 ``default``: what it earned in other scenes does not carry over.
+
+**The reactive play competes.** A preference with a ``reactive`` worth (the reactive fallback's
+own record, credited like a case's) weighs the reactive play as one more candidate, after the
+ranking's cases: when it is worth more than every case weighed, :meth:`Preference.pick` says so
+(None) and the retriever plays the reactive play, so a case worse than the fallback in a kind of
+scene stops being played there. Its worth in a context follows the cases' rule
+(``reactive_in_context``, else its overall worth, or ``default`` when ``local``); ties go to the
+cases.
 """
 
 from __future__ import annotations
@@ -47,6 +55,8 @@ class Preference:
     margin: Optional[int] = None
     in_context: Mapping[str, Mapping[str, float]] = field(default_factory=dict)
     local: bool = False
+    reactive: Optional[float] = None  # None: the reactive play does not compete
+    reactive_in_context: Mapping[str, float] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if not (isinstance(self.depth, int) and self.depth >= 1):
@@ -55,11 +65,12 @@ class Preference:
             raise QcbrError(f"preference margin must be an integer >= 0 or None, got {self.margin!r}")
 
     def pick(self, ids: Sequence[str], dists: Optional[Sequence[int]] = None,
-             context: Optional[str] = None) -> int:
+             context: Optional[str] = None) -> Optional[int]:
         """The position, among the first :attr:`depth` of ``ids`` (a ranking, best first), of
-        the worthiest case; the first of equals. ``dists`` are the cases' distances (DistQ), read
-        under a :attr:`margin`; ``context`` the query's scene context (see the module
-        docstring). ``ids`` must not be empty."""
+        the worthiest case; the first of equals; None when the :attr:`reactive` play is worth
+        more than each. ``dists`` are the cases' distances (DistQ), read under a
+        :attr:`margin`; ``context`` the query's scene context (see the module docstring).
+        ``ids`` must not be empty."""
         here = self.in_context.get(context, {}) if context is not None else None
         overall = {} if here is not None and self.local else self.worth
 
@@ -76,7 +87,15 @@ class Preference:
             w = worth(ids[i])
             if w > best_worth:
                 best, best_worth = i, w
+        if self.reactive is not None and self._reactive_worth(context) > best_worth:
+            return None
         return best
+
+    def _reactive_worth(self, context: Optional[str]) -> float:
+        w = None if context is None else self.reactive_in_context.get(context)
+        if w is not None:
+            return w
+        return self.default if context is not None and self.local else self.reactive
 
 
 def posterior_worth(successes: float, uses: int, prior: float, prior_weight: float) -> float:

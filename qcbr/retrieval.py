@@ -89,7 +89,9 @@ class Retrieval(msgspec.Struct, frozen=True):
     """The outcome of one retrieval: the case to reuse and why.
 
     ``case`` is the retrieved case, or the reactive case when ``fallback`` (then ``sim``, ``dist``,
-    ``cost`` and ``assignment`` are None). ``ranking`` lists the best candidates, first = ``case``.
+    ``cost`` and ``assignment`` are None). ``ranking`` lists the best candidates, first = ``case``;
+    with ``fallback`` it is empty, or, when the reactive play was worth more than the candidates
+    (a :class:`~qcbr.preference.Preference` that lets it compete), the candidates it outweighed.
     """
 
     case: Case
@@ -237,12 +239,15 @@ class Retriever:
         if not ranked:
             return fallback(problem)
         cases = self.casebase.cases
+        n = object_count(problem)
         if prefer is not None:
             k = prefer.pick([cases[i].id for _, i, _ in ranked], [d for d, _, _ in ranked], context)
+            if k is None:  # the reactive play is worth more here than each case weighed
+                return msgspec.structs.replace(fallback(problem), ranking=tuple(
+                    Ranked(id=cases[i].id, sim=simq(d, n), dist=d, cost=c) for d, i, c in ranked[: self.top]))
             ranked = [ranked[k], *ranked[:k], *ranked[k + 1:]]
         chosen = cases[ranked[0][1]]
         s = score(problem, chosen.problem, self.matching)
-        n = object_count(problem)
         ranking = tuple(Ranked(id=cases[i].id, sim=simq(d, n), dist=d, cost=c)
                         for d, i, c in ranked[: self.top])
         return Retrieval(case=chosen, fallback=False, sim=s.sim, dist=s.dist, cost=s.cost,

@@ -138,10 +138,15 @@ def _explain(found, scene: qc.MetricScene, robots: list[int], threshold_m: float
              cpu_us: float) -> RetrievalRecord:
     """The retrieval's record and explanation; the problem's labels are the scene seen from the
     coordinator, for a reader to compare with Q-CBR's."""
-    runner = found.ranking[1] if len(found.ranking) > 1 else None
-    reason = ("no case whose ball and opponents' ellipses, cost (<= "
-              f"{threshold_m:g} m) and free path fit: the reactive play" if found.fallback
-              else "the lowest adaptation cost of the applicable cases")
+    at = 0 if found.fallback else 1  # the best case the reactive play outweighed, or the second
+    runner = found.ranking[at] if len(found.ranking) > at else None
+    if found.fallback and found.ranking:
+        reason = "the reactive play: worth more here than each case weighed"
+    elif found.fallback:
+        reason = (f"no case whose ball and opponents' ellipses, cost (<= {threshold_m:g} m) and free path "
+                  "fit: the reactive play")
+    else:
+        reason = "the lowest adaptation cost of the applicable cases"
     problem = scene.problem()
     return RetrievalRecord(
         case=found.case.id, time_us=wall_us, cpu_us=cpu_us, sim=found.sim or 0.0, cost=found.cost_m or 0.0,

@@ -160,8 +160,11 @@ class Qcbr(CasePlayer):
 
     def _explain(self, found: Retrieval, problem: Problem, robots: list[int], frame: str,
                  wall_us: float, cpu_us: float) -> RetrievalRecord:
-        runner = found.ranking[1] if len(found.ranking) > 1 else None
-        if found.fallback:
+        at = 0 if found.fallback else 1  # the best case the reactive play outweighed, or the second
+        runner = found.ranking[at] if len(found.ranking) > at else None
+        if found.fallback and found.ranking:
+            reason = "the reactive play: worth more here than each case weighed"
+        elif found.fallback:
             reason = f"no case of this shape with SimQ > {self.p.threshold:g}: the reactive play"
         elif found.sim == 1.0:
             reason = "SimQ = 1: returned at once"

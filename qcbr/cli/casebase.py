@@ -109,7 +109,7 @@ def stats(args: argparse.Namespace) -> int:
         *(_conflict_line(g) for g in clashes[:SHOWN_CONFLICTS]),
         *([f"... {len(clashes) - SHOWN_CONFLICTS} more"] if len(clashes) > SHOWN_CONFLICTS else []),
     ])
-    if lb.records:
+    if lb.records or lb.reactive is not None:
         out["learning"] = learning_summary(lb, args.shot_weight)
         human = "\n".join([human, *_learning_lines(out["learning"])])
     emit(out, args.json, human)
@@ -138,6 +138,7 @@ def _learning_lines(summary: dict) -> list[str]:
         "age (learning steps): " + q(s["age"], 0),
         "most used:", *(map(case, s["most_used"]) if s["most_used"] else ["  none"]),
         "most failing:", *(map(case, s["most_failing"]) if s["most_failing"] else ["  none"]),
+        *(["the reactive play (competes in the ranking):", case(s["reactive"])] if s["reactive"] else []),
     ]
 
 

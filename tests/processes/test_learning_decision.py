@@ -12,7 +12,7 @@ from cross.bus import Bus, decoder_for
 from cross.config import ConfigError
 from cross.messages import Referee
 from cross.preflight import ParamsError
-from processes.case_sharing import CaseShare
+from processes.case_sharing import CaseShare, CreditNote
 from processes.decision import Decision, DecisionParams, DecisionRoleParams
 from processes.learning import Learner, LearningParams, casebase_path
 from processes.params_check import check_robots_params
@@ -108,6 +108,8 @@ def test_a_robots_file_that_is_not_a_case_base_is_refused_naming_it(tmp_path) ->
     ({"folder": "x", "policy": {"forget_blow": 0.1}}, "params.learning", r"unknown field `forget_blow`"),
     ({"folder": "/etc/passwd/x"}, "params.learning", r"not a folder this process can write in"),
     ({"folder": ""}, "params.learning", r"length >= 1"),
+    ({"folder": "x", "policy": {"reactive_competes": True}}, "params.learning",
+     r"policy: learning policy reactive_competes needs rank_by_worth"),
 ])
 def test_bad_learning_parameters_are_refused_before_start(learning, field, message) -> None:
     with pytest.raises(ParamsError, match=message) as refused:
@@ -152,6 +154,30 @@ def test_a_reactive_goal_is_saved_with_its_mirror_and_retrieved_at_once(tmp_path
     again = player.decide(dataclasses.replace(scene, tick=scene.tick + 10))
     assert again.retrieval.case == "retained-blue-1-0" and not again.retrieval.fallback
     assert again.action.kind == "kick" and all(a.actions[0].kind == "wait" for a in again.assignments)
+
+
+@pytest.mark.parametrize("outcome", ["blocked", "goal"])
+def test_a_competing_reactive_play_is_credited_to_its_own_record(tmp_path, outcome) -> None:
+    """With ``reactive_competes`` the reactive play's every outcome is counted in the base's record
+    of it (a goal is also retained, as without); the strategy then weighs that worth."""
+    save_learned(learned(CaseBase(cases=())), str(casebase_path(str(tmp_path), "blue", 1)))
+    player = Qcbr()
+    policy = {"rank_by_worth": True, "reactive_competes": True}
+    learner = Learner(player, "blue", 1, LearningParams(folder=str(tmp_path), policy=policy, share={}), [1, 2])
+    scene, _ = coordinator_view("kickoff-pass-right")
+    for tick in range(scene.tick, scene.tick + 3):
+        s = dataclasses.replace(scene, tick=tick)
+        learner.observe(s, player.decide(s), None)
+    s = dataclasses.replace(scene, tick=scene.tick + 3)
+    (verdict,) = learner.observe(s, player.decide(s), Referee(state="finished", outcome=outcome))
+    assert verdict.fallback
+    base = load_learned(str(casebase_path(str(tmp_path), "blue", 1)))
+    assert getattr(base.reactive.credit, outcome) == 1 and base.reactive.credit.uses == 1
+    assert len(base.cases) == (2 if outcome == "goal" else 0)  # a goal retained with its mirror
+    assert player.retriever.prefer.reactive == pytest.approx(((outcome == "goal") + 0.5) / 3)
+    assert [n.case for n, _ in learner.outbox.credits][0] == "reactive"  # told to teammates
+    learner.receive([CaseShare(team="blue", robot=2, credits=[CreditNote("reactive", "lost")])])
+    assert load_learned(str(casebase_path(str(tmp_path), "blue", 1))).reactive.credit.uses == 2
 
 
 @pytest.mark.slow

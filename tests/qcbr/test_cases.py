@@ -106,8 +106,8 @@ def test_bad_files(tmp_path):
         load_casebase(str(tmp_path / "missing.json"))
     with pytest.raises(QcbrError, match="not valid JSON"):
         load_casebase(write(tmp_path, '{"format": "qcbr-casebase/1", "cases": ['))
-    with pytest.raises(QcbrError, match="unknown format 'qcbr-casebase/4'"):
-        load_casebase(write(tmp_path, {"format": "qcbr-casebase/4", "cases": []}))
+    with pytest.raises(QcbrError, match="unknown format 'qcbr-casebase/5'"):
+        load_casebase(write(tmp_path, {"format": "qcbr-casebase/5", "cases": []}))
     with pytest.raises(QcbrError, match="missing required field `cases`"):
         load_casebase(write(tmp_path, {"format": "qcbr-casebase/1"}))
 

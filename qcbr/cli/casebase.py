@@ -128,6 +128,9 @@ def _learning_lines(summary: dict) -> list[str]:
         return (f"  {r['id']} ({r['origin']}, age {r['age']}): {r['uses']} uses ({counts}){where}, "
                 f"utility {r['utility']:.3f}")
 
+    def reactive(r: dict) -> str:  # a record with no origin or age of its own
+        return case(r).split(": ", 1)[1] if r["uses"] else "never played"
+
     s = summary
     return [
         f"learning: step {s['step']}, {s['plays']} plays credited to {s['credited']} cases; "
@@ -138,7 +141,7 @@ def _learning_lines(summary: dict) -> list[str]:
         "age (learning steps): " + q(s["age"], 0),
         "most used:", *(map(case, s["most_used"]) if s["most_used"] else ["  none"]),
         "most failing:", *(map(case, s["most_failing"]) if s["most_failing"] else ["  none"]),
-        *(["the reactive play (competes in the ranking):", case(s["reactive"])] if s["reactive"] else []),
+        *([f"the reactive play (competes in the ranking): {reactive(s['reactive'])}"] if s["reactive"] else []),
     ]
 
 

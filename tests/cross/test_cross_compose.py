@@ -210,3 +210,13 @@ def test_a_wildcard_in_a_set_path_is_refused_not_kept_as_a_param():
         compose.load(SHIPPED_MATCH, ["*.strategy=reactive"])
     with pytest.raises(compose.ComposeError, match="no wildcards"):
         compose.load(SHIPPED_MATCH, ["robots.*.params.strategy=reactive"])
+
+
+@pytest.mark.parametrize("runtime", ["compact", "zenoh"])
+def test_children_hold_numpy_at_one_instruction_set_on_either_zenoh_runtime(runtime):
+    """Every child gets NUMERIC_ENV, so a seeded trial computes alike on AVX-512 and AVX2 hosts."""
+    loaded = compose.load(SHIPPED_MATCH, [f"zenoh.node_runtime={runtime}"])
+    env = compose.node_runtime_env(loaded)
+    assert env["NPY_DISABLE_CPU_FEATURES"] == compose.NUMERIC_ENV["NPY_DISABLE_CPU_FEATURES"]
+    assert "X86_V4" in env["NPY_DISABLE_CPU_FEATURES"].split()
+    assert ("ZENOH_RUNTIME" in env) == (runtime == "compact")

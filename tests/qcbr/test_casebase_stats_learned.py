@@ -13,7 +13,7 @@ import pytest
 from qcbr.casebase_io import save_casebase, save_learned
 from qcbr.credit import Credit, utility
 from qcbr.generate import generate_casebase
-from qcbr.learned import LearningPolicy, credit, learned, retain
+from qcbr.learned import LearningPolicy, credit, keeping_reactive, learned, retain
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -110,3 +110,20 @@ def test_stats_weigh_a_shot_as_the_policy_says(tmp_path):
     assert rows[0.0]["g1"]["utility"] == rows[0.5]["g1"]["utility"]  # no shot, no difference
     bad = qcbr("casebase", "stats", path, "--shot-weight", "2")
     assert bad.returncode == 2 and "--shot-weight: expected a number in [0, 1], got '2'" in bad.stderr
+
+
+def test_the_reactive_plays_record_is_shown_apart_from_the_cases(tmp_path):
+    lb = keeping_reactive(learned(generate_casebase(3, np.random.default_rng(5))))
+    path = str(tmp_path / "reactive.json")
+    save_learned(lb, path)
+    assert qcbr("casebase", "stats", path).stdout.splitlines()[-1] == (
+        "the reactive play (competes in the ranking): never played")
+    for outcome in ("goal", "lost", "lost"):
+        lb = credit(lb, "reactive", outcome)
+    save_learned(lb, path)
+    run = qcbr("casebase", "stats", path)
+    assert run.returncode == 0, run.stderr
+    assert "3 plays credited" not in run.stdout  # the cases' plays only
+    assert run.stdout.splitlines()[-1] == (
+        "the reactive play (competes in the ranking): 3 uses (goal 1, lost 2), utility 0.061")
+    assert json.loads(qcbr("casebase", "stats", path, "--json").stdout)["learning"]["reactive"]["uses"] == 3

@@ -12,16 +12,18 @@ zenoh message it starts with, so it repairs what it safely can:
   hub takes a datagram from a known address for the link there, and a second init-syn on a link
   waiting for its open-syn fails that link; from a new address it is a new handshake). The first
   init-ack to come back, on whichever socket, is passed down, and that socket carries the link;
-- an open-syn with no answer after ``RESEND_S`` is sent again on the same socket (the team hub,
-  once the link is open, ignores a second one);
-- an open-ack lost behind the radio cannot be repaired here: the team hub takes the link for
-  open and sends on it, zenoh on this side fails it on the first frame and sends a Close, and
-  while the team hub still sends (that Close was lost too) the gate sends the Close again, at
-  most every ``CLOSE_REPEAT_S``; otherwise the team hub would send this robot's clock and sensors
-  into the dead link until its lease expired, and refuse a new UDP link meanwhile (two links at
-  most). zenoh gives a link up without a word when its second runs out, and the team hub may
-  have taken it for open (its open-ack came late, or was lost before a frame came): when zenoh
-  tries a new link, the gate closes such an old one at the team hub, as zenoh would have.
+- an open-syn with no answer after ``RESEND_S`` is sent again on the same socket: zenoh on the
+  team hub ignores a second one on a link it has opened, and the relay in front of its UDP
+  listener (:mod:`cross.link_listen`) answers it with the open-ack zenoh sent;
+- an open-ack lost behind the radio leaves the team hub sending on a link it takes for open:
+  until the open-ack comes, what it sends there is kept from zenoh on this side, which would
+  fail the link on the first frame; the open-syn sent again brings the open-ack again;
+- a Close zenoh sends on a link is sent again while the team hub still sends on it (that Close
+  was lost), at most every ``CLOSE_REPEAT_S``; otherwise the team hub would send this robot's
+  clock and sensors into the dead link until its lease expired, and refuse a new UDP link
+  meanwhile (two links at most). zenoh gives a link up without a word when its second runs out,
+  and the team hub may have taken it for open (every open-ack lost, or late): when zenoh tries
+  a new link, the gate closes such an old one at the team hub, as zenoh would have.
 """
 
 from __future__ import annotations
@@ -100,6 +102,11 @@ class Flow:
             if not (self.phase == "init" and kind == "init-ack"):
                 return False, []  # the handshake a spare socket began, answered after another's
             self.upstream = source  # the first init-ack: its socket carries the link
+        if self.phase == "opening" and kind not in ("open-ack", "close"):
+            # its open-ack was lost: zenoh would fail the link on this; the open-syn sent again
+            # brings the open-ack again (cross.link_listen)
+            self.note(now, "<-", f"{kind} held back")
+            return False, []
         self.note(now, "<-", kind)
         if self.phase in ("init", "opening"):
             self.phase = "open" if self.phase == "opening" else "answered"

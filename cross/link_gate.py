@@ -33,7 +33,7 @@ import threading
 import time
 from collections.abc import Iterator
 
-from cross import link_flow
+from cross import link_flow, link_listen
 
 _DATAGRAM_BYTES = 65536
 _IDLE_FLOW_S = 60.0  # an upstream socket no datagram crossed for this long belongs to a dead link
@@ -218,18 +218,35 @@ class UdpGate:
 
 class Gates:
     """The gates of a hub's ``connect`` endpoints: each ``udp/<address>?rel=0`` paired with a
-    ``tcp/<address>?rel=1`` (:func:`cross.links.paired`) is given one; the rest stay as they are."""
+    ``tcp/<address>?rel=1`` (:func:`cross.links.paired`) is given one; and the relays of its
+    ``listen`` endpoints: each ``udp/<address>`` paired with a ``tcp/<address>`` is given one
+    (:class:`cross.link_listen.ListenRelay`, zenoh then listens on loopback behind it); the rest
+    stay as they are (``endpoints``, ``listen``).
 
-    def __init__(self, connect: list[str]) -> None:
+    Raises :class:`cross.config.ConfigError` if a relay cannot listen on its address."""
+
+    def __init__(self, connect: list[str], listen: list[str] = ()) -> None:
         self.endpoints: list[str] = []
+        self.listen: list[str] = []
         self.gates: dict[str, UdpGate] = {}  # TCP link destination (``ip:port``) -> its UDP link's gate
-        for endpoint in connect:
-            address = endpoint.removeprefix("udp/").removesuffix("?rel=0")
-            if endpoint == f"udp/{address}?rel=0" and f"tcp/{address}?rel=1" in connect:
-                gate = UdpGate(address)
-                self.gates.update(dict.fromkeys(_resolved(address), gate))
-                endpoint = f"udp/127.0.0.1:{gate.port}?rel=0"
-            self.endpoints.append(endpoint)
+        self.relays: list[link_listen.ListenRelay] = []
+        try:
+            for endpoint in connect:
+                address = endpoint.removeprefix("udp/").removesuffix("?rel=0")
+                if endpoint == f"udp/{address}?rel=0" and f"tcp/{address}?rel=1" in connect:
+                    gate = UdpGate(address)
+                    self.gates.update(dict.fromkeys(_resolved(address), gate))
+                    endpoint = f"udp/127.0.0.1:{gate.port}?rel=0"
+                self.endpoints.append(endpoint)
+            for endpoint in listen:
+                address = endpoint.removeprefix("udp/")
+                if endpoint == f"udp/{address}" and "?" not in address and f"tcp/{address}" in listen:
+                    self.relays.append(link_listen.ListenRelay(address))
+                    endpoint = f"udp/127.0.0.1:{self.relays[-1].port}"
+                self.listen.append(endpoint)
+        except BaseException:
+            self.close()
+            raise
         self._tcp_links: dict[UdpGate, set[str]] = {gate: set() for gate in self.gates.values()}
         self._lock = threading.Lock()
 
@@ -267,5 +284,5 @@ class Gates:
             self.close()
 
     def close(self) -> None:
-        for gate in set(self.gates.values()):
+        for gate in [*set(self.gates.values()), *self.relays]:
             gate.close()

@@ -15,9 +15,10 @@ behind a lossy radio is retried soon. A hub's UDP link reaches the team hub thro
 (:mod:`cross.link_gate`) that lets a new UDP link start only while its TCP link is up, so the
 transport always opens on TCP: zenoh sends reliable messages over the UDP link when it is the
 only one, and a lost link-state or declaration leaves the two hubs deaf to each other. The gate
-also sends again what it can of a UDP handshake lost on the radio (:mod:`cross.link_flow`):
-zenoh sends each of its datagrams once, and until one gets through the best-effort traffic
-rides the lossy TCP link.
+also sends again what it can of a UDP handshake lost on the radio (:mod:`cross.link_flow`),
+and the listening hub's UDP port is a relay that sends a lost open-ack again
+(:mod:`cross.link_listen`): zenoh sends each of its datagrams once, and until one gets through
+the best-effort traffic rides the lossy TCP link.
 """
 
 from __future__ import annotations

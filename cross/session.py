@@ -86,10 +86,11 @@ def open_session(cfg: SessionConfig) -> Iterator[zenoh.Session]:
         # zenoh's own logging stays at errors unless RUST_LOG says otherwise.
         zenoh.init_log_from_env_or("error")
         _log_initialised = True
-    # a hub's UDP links to the team hub pass through gates that open with its TCP links (cross.link_gate)
-    gates = link_gate.Gates(cfg.connect)
+    # a hub's UDP links to the team hub pass through gates that open with its TCP links, and its
+    # UDP listener behind a relay that repairs a lost open-ack (cross.link_gate, cross.link_listen)
+    gates = link_gate.Gates(cfg.connect, cfg.listen)
     try:
-        session = zenoh.open(zenoh_config(msgspec.structs.replace(cfg, connect=gates.endpoints)))
+        session = zenoh.open(zenoh_config(msgspec.structs.replace(cfg, connect=gates.endpoints, listen=gates.listen)))
     except zenoh.ZError as exc:
         gates.close()
         if cfg.mode == "client" and "Unable to connect" in str(exc):

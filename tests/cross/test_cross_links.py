@@ -4,6 +4,7 @@ which best-effort keys take while reliable traffic keeps TCP; refused where it c
 from __future__ import annotations
 
 import json
+import math
 import selectors
 import signal
 import socket
@@ -21,8 +22,8 @@ import zenoh
 from hypothesis import given
 from hypothesis import strategies as st
 
-from cross import compose, link_flow, link_gate, links
-from cross.config import SessionConfig, from_env, to_env
+from cross import compose, link_flow, link_gate, link_listen, links
+from cross.config import ConfigError, SessionConfig, from_env, to_env
 from cross.session import open_session
 from cross_harness import child_env
 
@@ -290,6 +291,26 @@ def test_only_a_udp_endpoint_paired_with_a_tcp_one_is_gated():
         gates.close()
 
 
+def test_only_a_udp_listen_endpoint_paired_with_a_tcp_one_gets_a_relay_and_zenoh_listens_behind_it():
+    paired, alone = _port_free_for_both(), _port_free_for_both()
+    gates = link_gate.Gates([], [f"tcp/127.0.0.1:{paired}", f"udp/127.0.0.1:{paired}", f"udp/127.0.0.1:{alone}"])
+    try:
+        (relay,) = gates.relays
+        assert gates.listen == [f"tcp/127.0.0.1:{paired}", f"udp/127.0.0.1:{relay.port}", f"udp/127.0.0.1:{alone}"]
+        assert relay.port != paired
+    finally:
+        gates.close()
+
+
+def test_a_relay_that_cannot_listen_says_where_in_one_line():
+    with socket.socket(type=socket.SOCK_DGRAM) as taken:
+        taken.bind(("127.0.0.1", 0))
+        address = "127.0.0.1:{}".format(taken.getsockname()[1])
+        with pytest.raises(ConfigError, match=f"^udp/{address}: cannot listen there: ") as refused:
+            link_gate.Gates([], [f"tcp/{address}", f"udp/{address}"])
+    assert "\n" not in str(refused.value)
+
+
 # zenoh transport messages as the gate tells them apart: by their first byte (cross.link_flow)
 INIT_SYN, INIT_ACK, OPEN_SYN, OPEN_ACK, CLOSE, FRAME = b"\x01syn", b"\x21ack", b"\x02syn", b"\x22ack", b"\x03\x00", b"\x05data"
 
@@ -373,17 +394,36 @@ def test_an_init_syn_no_tcp_link_let_pass_is_held_and_sent_when_one_is_up_and_a_
         assert _received(team, 0.3) == [], "a link the gate never let through closes without a word upstream"
 
 
-def test_a_close_lost_on_the_way_is_sent_again_while_the_team_hub_still_sends_on_the_link(gate_and_ends):
-    gate, team, link = gate_and_ends
+def _opened(gate, team, link) -> tuple:
+    """A link's handshake through the gate, answered by the fake team hub; its upstream address."""
     gate.admits = True
     link.sendto(INIT_SYN, ("127.0.0.1", gate.port))
     _, upstream = team.recvfrom(100)
     team.sendto(INIT_ACK, upstream)
+    assert link.recvfrom(100)[0] == INIT_ACK
     link.sendto(OPEN_SYN, ("127.0.0.1", gate.port))
-    assert link.recvfrom(100)[0] == INIT_ACK and team.recvfrom(100)[0] == OPEN_SYN
+    assert team.recvfrom(100)[0] == OPEN_SYN
+    return upstream
+
+
+def test_what_the_team_hub_sends_before_a_lost_open_ack_is_kept_from_zenoh_and_the_open_syn_sent_again(gate_and_ends):
+    gate, team, link = gate_and_ends
+    upstream = _opened(gate, team, link)
     team.sendto(FRAME, upstream)  # the team hub took the link for open: its open-ack was lost
-    assert link.recvfrom(100)[0] == FRAME
-    link.sendto(CLOSE, ("127.0.0.1", gate.port))  # zenoh fails the link on that frame
+    assert _received(link, 0.1) == [], "zenoh would fail the link on a frame before its open-ack"
+    assert [d for d, _ in _received(team, link_flow.RESEND_S * 1.5)] == [OPEN_SYN], "the open-syn sent again"
+    team.sendto(OPEN_ACK, upstream)  # the team hub's side sends its open-ack again (cross.link_listen)
+    team.sendto(FRAME, upstream)
+    assert [d for d, _ in _received(link, 0.3)] == [OPEN_ACK, FRAME], "the link opens, and carries the frames"
+
+
+def test_a_close_lost_on_the_way_is_sent_again_while_the_team_hub_still_sends_on_the_link(gate_and_ends):
+    gate, team, link = gate_and_ends
+    upstream = _opened(gate, team, link)
+    team.sendto(OPEN_ACK, upstream)
+    team.sendto(FRAME, upstream)
+    assert [d for d, _ in _received(link, 0.3)] == [OPEN_ACK, FRAME]
+    link.sendto(CLOSE, ("127.0.0.1", gate.port))  # zenoh closes the link
     assert team.recvfrom(100)[0] == CLOSE
     _received(team, 0.1)
     team.sendto(FRAME, upstream)  # that Close was lost
@@ -485,14 +525,17 @@ def test_a_udp_handshake_whose_init_syn_and_open_syn_are_lost_still_opens_on_its
 
 
 @pytest.mark.slow
-def test_a_udp_link_whose_open_ack_and_close_are_lost_is_closed_at_the_team_hub_soon():
-    """The team hub's open-ack and then the robot hub's Close are lost: the team hub takes the
-    link for open and sends its best effort there, the robot hub fails it on the first frame.
-    The gate sends the Close again while the team hub still sends: the team hub lets the link go
-    in well under the lease (3 s here), and a UDP link opens beside the TCP one."""
+def test_a_udp_link_whose_every_open_ack_and_then_close_are_lost_is_closed_at_the_team_hub_soon():
+    """The team hub's open-ack is lost, and so is each one sent again: the team hub takes the
+    link for open and sends its best effort there, while the robot hub's zenoh gives the link up
+    when its second runs out, without a word. When zenoh tries anew, the gate closes the old link
+    at the team hub, and sends that Close again while the team hub still sends (the first is
+    lost): the team hub lets the link go well before its lease (3 s here) would, and a UDP link
+    opens beside the TCP one."""
     team_port, relay_port, robot_port = _port_free_for_both(), _port_free_for_both(), _port_free_for_both()
     tcp = _relay(relay_port, team_port, "--delay-ms", "0", "--loss", "0")
-    udp = _ScriptedUdpRelay(relay_port, team_port, [("down", "open-ack"), ("up", "close")])
+    lost = [("down", "open-ack")] * (1 + link_flow.RESENDS) + [("up", "close")]
+    udp = _ScriptedUdpRelay(relay_port, team_port, lost)
     team, robot = _hubs_through(relay_port, team_port, robot_port)
     team, robot = (msgspec.structs.replace(cfg, lease_s=3.0) for cfg in (team, robot))
     near = SessionConfig(mode="client", listen=[], connect=[f"tcp/127.0.0.1:{robot_port}"])
@@ -510,11 +553,11 @@ def test_a_udp_link_whose_open_ack_and_close_are_lost_is_closed_at_the_team_hub_
     finally:
         udp.close()
         _stopped(tcp)
-    assert udp.dropped == [("down", "open-ack"), ("up", "close")], udp.dropped
+    assert udp.dropped == lost, udp.dropped
     assert at_robot.events, "no UDP link opened at the robot hub"
     assert [added for _, added in team_links[:3]] == [True, False, True], team_links
     held_s = team_links[1][0] - team_links[0][0]
-    assert held_s < 1.0, f"the team hub kept the link the robot hub had closed {held_s:.2f} s"
+    assert held_s < 2.2, f"the team hub kept the link the robot hub had given up {held_s:.2f} s"
 
 
 @pytest.mark.parametrize("up_in_zenoh", [False, True])
@@ -546,3 +589,89 @@ def test_a_link_zenoh_gave_up_on_after_its_open_syn_is_closed_at_the_team_hub_wh
         assert [(d, a) for d, a in got if d == CLOSE] == [(CLOSE, upstream)], got
         team.sendto(FRAME, upstream)  # the team hub did not hear it
         assert [d for d, _ in _received(team, 0.1)].count(CLOSE) == 1, "sent again while it still sends"
+
+
+@pytest.mark.slow
+def test_a_udp_handshake_whose_open_ack_is_lost_opens_on_its_first_try():
+    """The team hub's first open-ack is lost on the way while it sends best effort every tick:
+    the team hub takes the link for open at once and sends frames on it. The robot hub's gate
+    keeps those frames from zenoh (which would fail the link on the first) and sends the open-syn
+    again; the team hub's side sends its open-ack again (cross.link_listen): the first try
+    opens, within a second of the TCP link, and the team hub never holds a UDP link it lets go."""
+    team_port, relay_port, robot_port = _port_free_for_both(), _port_free_for_both(), _port_free_for_both()
+    tcp = _relay(relay_port, team_port, "--delay-ms", "0", "--loss", "0")
+    udp = _ScriptedUdpRelay(relay_port, team_port, [("down", "open-ack")])
+    team, robot = _hubs_through(relay_port, team_port, robot_port)
+    near = SessionConfig(mode="client", listen=[], connect=[f"tcp/127.0.0.1:{robot_port}"])
+    try:
+        with open_session(team) as hub, open_session(robot) as robot_hub, open_session(near) as client:
+            at_team = _Timed(hub, "udp")
+            seen = {p: _Timed(robot_hub, p, not_port=robot_port) for p in ("tcp", "udp")}
+            client.declare_subscriber("links/clock", lambda s: None)
+            clock = hub.declare_publisher("links/clock", reliability=zenoh.Reliability.BEST_EFFORT)
+            deadline = time.monotonic() + 15
+            while time.monotonic() < deadline and not seen["udp"].events:
+                clock.put(b"tick")  # what the team hub sends every tick
+                time.sleep(0.05)
+            for _ in range(10):
+                clock.put(b"tick")  # a link that opened stays open while the team hub sends on it
+                time.sleep(0.05)
+            team_links = [added for _, added in at_team.events]
+            robot_links = [added for _, added in seen["udp"].events]
+            tcp_up = seen["tcp"].events[0][0] if seen["tcp"].events else math.inf
+            udp_up = seen["udp"].events[0][0] if seen["udp"].events else math.inf
+    finally:
+        udp.close()
+        _stopped(tcp)
+    assert udp.dropped == [("down", "open-ack")], udp.dropped
+    assert robot_links == [True], f"the robot hub's UDP links: {robot_links}"
+    assert team_links == [True], f"the team hub's UDP links (added or not): {team_links}"
+    assert udp_up - tcp_up < 1.0, f"the UDP link opened {udp_up - tcp_up:.2f} s after the TCP link"
+
+
+@pytest.fixture
+def relay_and_ends():
+    """A listening relay in front of a fake zenoh listener (``zenoh``), and two fake peers."""
+    port = _port_free_for_both()
+    relay = link_listen.ListenRelay(f"127.0.0.1:{port}")
+    with socket.socket(type=socket.SOCK_DGRAM) as zenoh_end, socket.socket(type=socket.SOCK_DGRAM) as a, \
+            socket.socket(type=socket.SOCK_DGRAM) as b:
+        zenoh_end.bind(("127.0.0.1", relay.port))
+        try:
+            yield relay, ("127.0.0.1", port), zenoh_end, a, b
+        finally:
+            relay.close()
+
+
+def test_the_relay_passes_each_peer_both_ways_from_its_own_loopback_socket(relay_and_ends):
+    relay, public, zenoh_end, a, b = relay_and_ends
+    a.sendto(INIT_SYN, public)
+    data, from_a = zenoh_end.recvfrom(100)
+    b.sendto(INIT_SYN, public)
+    _, from_b = zenoh_end.recvfrom(100)
+    assert data == INIT_SYN and from_a[0] == "127.0.0.1" and from_a != from_b, "each peer a link of its own"
+    zenoh_end.sendto(INIT_ACK, from_b)
+    assert b.recvfrom(100) == (INIT_ACK, public), "zenoh's answer goes to its peer, from the public port"
+    assert _received(a, 0.1) == []
+
+
+def test_the_relay_answers_an_open_syn_that_comes_again_with_zenohs_open_ack_until_the_peer_speaks_on_its_link(
+        relay_and_ends):
+    relay, public, zenoh_end, a, b = relay_and_ends
+    a.sendto(INIT_SYN, public)
+    _, from_a = zenoh_end.recvfrom(100)
+    a.sendto(OPEN_SYN, public)
+    assert zenoh_end.recvfrom(100)[0] == OPEN_SYN
+    zenoh_end.sendto(OPEN_ACK, from_a)
+    assert a.recvfrom(100)[0] == OPEN_ACK
+    for _ in range(link_flow.RESENDS + 1):
+        a.sendto(OPEN_SYN, public)  # the open-ack was lost on the way: the peer's gate sends it again
+    assert [d for d, _ in _received(a, 0.3)] == [OPEN_ACK] * link_flow.RESENDS, "sent again, at most RESENDS times"
+    assert _received(zenoh_end, 0.1) == [], "zenoh ignores a second open-syn: not passed on"
+    assert relay.replayed == link_flow.RESENDS
+    b.sendto(b"\x02other", public)
+    assert _received(b, 0.1) == [], "no other peer's open-syn is answered for it"
+    a.sendto(FRAME, public)  # the peer speaks on its link: it has the open-ack
+    a.sendto(OPEN_SYN, public)
+    assert [d for d, _ in _received(zenoh_end, 0.2)] == [b"\x02other", FRAME, OPEN_SYN]
+    assert _received(a, 0.1) == []

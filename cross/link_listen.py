@@ -80,6 +80,7 @@ class ListenRelay:
         self._stopping = threading.Event()
         self._thread = threading.Thread(target=self._run, name=f"udp-listen-{address}", daemon=True)
         self._thread.start()
+        _log.info("udp/%s relayed to zenoh's listener on udp/127.0.0.1:%d", address, self.port)
 
     def _peer(self, address: tuple, now: float) -> _Peer | None:
         """The peer at ``address``, a new one if there is room."""

@@ -17,7 +17,9 @@ zenoh message it starts with, so it repairs what it safely can:
   listener (:mod:`cross.link_listen`) answers it with the open-ack zenoh sent;
 - an open-ack lost behind the radio leaves the team hub sending on a link it takes for open:
   until the open-ack comes, what it sends there is kept from zenoh on this side, which would
-  fail the link on the first frame; the open-syn sent again brings the open-ack again;
+  fail the link on the first frame; the open-syn sent again brings the open-ack again. When the
+  last open-syn sent again is unanswered after ``RESEND_S`` too, the frames go down, and zenoh
+  fails the try at once instead of at the end of its second;
 - a Close zenoh sends on a link is sent again while the team hub still sends on it (that Close
   was lost), at most every ``CLOSE_REPEAT_S``; otherwise the team hub would send this robot's
   clock and sensors into the dead link until its lease expired, and refuse a new UDP link
@@ -102,9 +104,11 @@ class Flow:
             if not (self.phase == "init" and kind == "init-ack"):
                 return False, []  # the handshake a spare socket began, answered after another's
             self.upstream = source  # the first init-ack: its socket carries the link
-        if self.phase == "opening" and kind not in ("open-ack", "close"):
+        if self.phase == "opening" and kind not in ("open-ack", "close") and (
+                self.resent < RESENDS or now - self._sent_at < RESEND_S):
             # its open-ack was lost: zenoh would fail the link on this; the open-syn sent again
-            # brings the open-ack again (cross.link_listen)
+            # brings the open-ack again (cross.link_listen). Once the last one is unanswered too,
+            # the frame goes down: zenoh fails the try at once rather than at the end of its second
             self.note(now, "<-", f"{kind} held back")
             return False, []
         self.note(now, "<-", kind)

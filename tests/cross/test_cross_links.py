@@ -417,6 +417,20 @@ def test_what_the_team_hub_sends_before_a_lost_open_ack_is_kept_from_zenoh_and_t
     assert [d for d, _ in _received(link, 0.3)] == [OPEN_ACK, FRAME], "the link opens, and carries the frames"
 
 
+def test_once_the_last_open_syn_sent_again_is_unanswered_too_the_frames_go_down_and_zenoh_fails_the_try(gate_and_ends):
+    gate, team, link = gate_and_ends
+    upstream = _opened(gate, team, link)
+    deadline = time.monotonic() + link_flow.RESEND_S * (link_flow.RESENDS + 0.5)
+    while time.monotonic() < deadline:
+        team.sendto(FRAME, upstream)  # the team hub sends every tick; every open-ack lost
+        time.sleep(0.05)
+    assert _received(link, 0.05) == [], "held back while an open-syn sent again may still be answered"
+    assert [d for d, _ in _received(team, 0.05)] == [OPEN_SYN] * link_flow.RESENDS
+    time.sleep(link_flow.RESEND_S)  # the last open-syn sent again is unanswered after RESEND_S
+    team.sendto(FRAME, upstream)
+    assert [d for d, _ in _received(link, 0.2)] == [FRAME], "then down: zenoh fails the try at once"
+
+
 def test_a_close_lost_on_the_way_is_sent_again_while_the_team_hub_still_sends_on_the_link(gate_and_ends):
     gate, team, link = gate_and_ends
     upstream = _opened(gate, team, link)

@@ -1,6 +1,6 @@
-"""The listening side of a UDP link (compose ``zenoh.best_effort_udp``): the hub's public UDP
-port, relayed to zenoh's UDP listener on loopback, which sends a link's open-ack again when
-the link's open-syn comes again.
+"""The listening side of a UDP link (compose ``zenoh.best_effort_udp``): a relay on the hub's
+public UDP port, in front of zenoh's UDP listener on loopback, that sends a link's open-ack
+again when the link's open-syn comes again.
 
 Why: zenoh sends each datagram of a UDP handshake once. When its open-ack is lost on the way
 to the robot, the accepting hub has already taken the link for open and sends frames on it;

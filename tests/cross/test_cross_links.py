@@ -50,10 +50,7 @@ def test_each_plain_tcp_endpoint_gets_one_udp_endpoint_on_its_address_and_nothin
     assert others == [e for e in endpoints if e not in plain] or set(others) <= set(endpoints)
     for endpoint in plain:
         address = endpoint.split("/", 1)[1]
-        if connecting:
-            assert [e for e in out if e.split("/", 1)[1].split("?")[0] == address and e.startswith(("udp/", "tcp/"))
-                    and "?" in e][:2] in ([f"udp/{address}?rel=0", f"tcp/{address}?rel=1"],
-                                         [f"tcp/{address}?rel=1", f"udp/{address}?rel=0"])
+        if connecting:  # (the user's own tcp/...?rel=1 endpoints may come before the pair)
             pair = [f"udp/{address}?rel=0", f"tcp/{address}?rel=1"]
             assert any(out[i:i + 2] == pair for i in range(len(out) - 1)), "UDP first, beside its TCP link"
         else:

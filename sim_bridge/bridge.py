@@ -26,6 +26,7 @@ from cross.bus import Bus
 from cross.config import ConfigError, session_config
 from cross.multirole import Unit, build
 from cross.node import NodeLoop
+from cross.role_process import leave_process
 from cross.session import open_session
 from cross.shutdown import Shutdown
 from sim_bridge.progress import progress_path
@@ -73,4 +74,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    # Its session closed, the process ends at once: the interpreter's teardown of what it hosted
+    # (every role of a single-process launch, case bases of thousands) can outlast the manager's
+    # grace for a dropped liveliness token, which then takes the ending for a partition and
+    # starts the bridge again.
+    leave_process(main())

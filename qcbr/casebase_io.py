@@ -106,15 +106,18 @@ def load_learned(path: str) -> LearnedCaseBase:
 
 
 def save_casebase(casebase: CaseBase, path: str) -> None:
-    """Write ``casebase`` to ``path`` atomically (temporary file in the same folder, fsync, rename)."""
-    _write_atomic(msgspec.json.encode(casebase), path)
+    """Write ``casebase`` to ``path`` atomically (temporary file in the same folder, fsync, rename),
+    indented for people to read."""
+    _write_atomic(msgspec.json.format(msgspec.json.encode(casebase), indent=1), path)
 
 
 def save_learned(base: LearnedCaseBase, path: str) -> None:
     """Write ``base`` as a ``qcbr-casebase/2`` file (``/3`` when a record holds credit per
     context, ``/4`` when the base keeps the reactive play's record), atomically like
     :func:`save_casebase`; the records follow the case-base order, so equal bases give equal
-    files."""
+    files. Not indented: a learning robot rewrites its file at every learning step, and at
+    thousands of cases indenting took a third of the write and doubled the file
+    (``qcbr casebase stats`` is how people read it)."""
     records = {c.id: base.records[c.id] for c in base.cases.cases if c.id in base.records}
     if base.reactive is not None:
         version = FORMAT_REACTIVE
@@ -128,9 +131,8 @@ def save_learned(base: LearnedCaseBase, path: str) -> None:
     _write_atomic(msgspec.json.encode(file), path)
 
 
-def _write_atomic(encoded: bytes, path: str) -> None:
+def _write_atomic(data: bytes, path: str) -> None:
     folder = os.path.dirname(os.path.abspath(path))
-    data = msgspec.json.format(encoded, indent=1)
     fd, tmp = tempfile.mkstemp(prefix=".casebase-", suffix=".tmp", dir=folder)
     try:
         with os.fdopen(fd, "wb") as out:

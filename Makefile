@@ -47,9 +47,10 @@ bench: install
 	$(PY) -m sim_bridge bench --json
 	$(PY) -m experiment bench --json
 
-# The whole fault-injection suite and its table (make test runs a shortened form).
+# The whole fault-injection suite and its table, the robots' links paired with UDP as a lossy
+# radio needs (docs/operations.md; make test runs a shortened form on TCP).
 faults: install
-	$(PY) tests/faults/faults_suite.py
+	$(PY) tests/faults/faults_suite.py --udp-links
 
 clean:
 	rm -rf $(VENV) .pytest_cache

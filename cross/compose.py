@@ -28,7 +28,7 @@ from typing import Annotated, Any, Literal
 import msgspec
 
 from cross import keys, links, security, tls
-from cross.config import COMPACT_RUNTIME, HUB, LOOPBACK_ANY_PORT, SessionConfig
+from cross.config import COMPACT_RUNTIME, HUB, LOOPBACK_ANY_PORT, NUMERIC_ENV, SessionConfig
 # ComposeError, apply_set and toml_value are this module's interface too (re-exported).
 from cross.compose_check import check, heartbeat_of, manager_user, tokens_of
 from cross.overrides import ComposeError, apply_set, interpolate, toml_value  # noqa: F401
@@ -241,19 +241,10 @@ def node_session(compose: Compose) -> SessionConfig:
                          lease_s=z.lease_s, best_effort=best_effort)
 
 
-#: NumPy picks its vector code by the CPU at import, and its AVX-512 versions of the
-#: transcendental functions round differently from the AVX2 ones, so a seeded trial played on an
-#: AVX-512 machine ended otherwise than on an AVX2 one. Held at AVX2 (X86_V3), the children compute
-#: the same numbers on every x86-64 machine that has it.
-NUMERIC_ENV = {"NPY_DISABLE_CPU_FEATURES": "X86_V4 AVX512_ICL AVX512_SPR"}
-
-
 def node_runtime_env(compose: Compose) -> dict[str, str]:
-    """The runtime settings of the children: NumPy's instruction set (:data:`NUMERIC_ENV`) and
-    the zenoh runtime (``ZENOH_RUNTIME``) as ``zenoh.node_runtime`` chooses; the manager's own
-    environment is laid over them."""
-    runtime = {"ZENOH_RUNTIME": COMPACT_RUNTIME} if compose.zenoh.node_runtime == "compact" else {}
-    return {**NUMERIC_ENV, **runtime}
+    """The children's runtime settings: NumPy's instruction set (:data:`cross.config.NUMERIC_ENV`)
+    and zenoh's runtime as ``zenoh.node_runtime`` chooses; the manager's environment goes over them."""
+    return {**NUMERIC_ENV, **({"ZENOH_RUNTIME": COMPACT_RUNTIME} if compose.zenoh.node_runtime == "compact" else {})}
 
 
 def _narrowest(compose: Compose, units: list[dict[str, Any]]) -> str:

@@ -172,3 +172,10 @@ def validated(cfg: SessionConfig, origin: str) -> SessionConfig:
         return msgspec.convert(msgspec.to_builtins(cfg), SessionConfig)
     except msgspec.ValidationError as exc:
         raise ConfigError(f"{origin}: zenoh settings: {exc}") from None
+
+
+#: NumPy picks its vector code by the CPU at import, and its AVX-512 versions of the
+#: transcendental functions round differently from the AVX2 ones, so a seeded trial played on an
+#: AVX-512 machine ended otherwise than on an AVX2 one. Held at AVX2 (X86_V3), the children compute
+#: the same numbers on every x86-64 machine that has it.
+NUMERIC_ENV = {"NPY_DISABLE_CPU_FEATURES": "X86_V4 AVX512_ICL AVX512_SPR"}

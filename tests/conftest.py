@@ -3,7 +3,7 @@
 import os
 import sys
 
-from cross.compose import NUMERIC_ENV
+from cross.config import NUMERIC_ENV
 
 # The seeded trials the tests play in process must compute as the launched children do (NumPy
 # reads this when it is first imported, so nothing may have imported it yet).

@@ -12,7 +12,7 @@ import pytest
 
 from cross import compose
 from cross.cli import main
-from cross.config import free_port
+from cross.config import NUMERIC_ENV, free_port
 from cross_harness import DATA, child_env
 
 MATCH = DATA / "match_like.toml"
@@ -217,6 +217,6 @@ def test_children_hold_numpy_at_one_instruction_set_on_either_zenoh_runtime(runt
     """Every child gets NUMERIC_ENV, so a seeded trial computes alike on AVX-512 and AVX2 hosts."""
     loaded = compose.load(SHIPPED_MATCH, [f"zenoh.node_runtime={runtime}"])
     env = compose.node_runtime_env(loaded)
-    assert env["NPY_DISABLE_CPU_FEATURES"] == compose.NUMERIC_ENV["NPY_DISABLE_CPU_FEATURES"]
+    assert env["NPY_DISABLE_CPU_FEATURES"] == NUMERIC_ENV["NPY_DISABLE_CPU_FEATURES"]
     assert "X86_V4" in env["NPY_DISABLE_CPU_FEATURES"].split()
     assert ("ZENOH_RUNTIME" in env) == (runtime == "compact")

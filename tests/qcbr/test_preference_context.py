@@ -6,29 +6,19 @@ import msgspec
 import pytest
 from hypothesis import given, strategies as st
 
-from qcbr.cases import Case, CaseBase, Kick, MetricPart, MetricScene, Problem, Solution, Wait, WalkTo
+from qcbr.cases import Case, CaseBase, MetricPart, MetricScene
 from qcbr.casebase_io import load_learned, save_learned
 from qcbr.credit import MAX_CONTEXTS, CaseRecord, Credit, InContext, credited_in
 from qcbr.errors import QcbrError
-from qcbr.learned import LearnedCaseBase, LearningPolicy, credit, learned, preference
+from qcbr.learned import LearnedCaseBase, LearningPolicy, learned, preference
 from qcbr.metric import MetricRetriever
 from qcbr.preference import Preference
 from qcbr.retrieval import Retriever
 
-KICK = Solution(coordinator=(WalkTo(target="ball"), Kick()), teammates=((Wait(),),))
-PROBLEM = Problem(teammates=("l,f",), ball="f,c", opponents=("rf,f",))
-CB = CaseBase(cases=(Case(id="exact", problem=PROBLEM, solution=KICK),
-                     Case(id="near", problem=Problem(teammates=("lf,f",), ball="f,c", opponents=("rf,f",)),
-                          solution=KICK)))
-MID, WING = "ball f,c goal f,ft mates l,f", "ball f,c goal rf,ft mates l,f"
+from worth_scene import CB, KICK, MID, PROBLEM, WING, played
+
 SCENE = LearningPolicy(rank_by_worth=True, context="scene")
 FLAT = LearningPolicy(rank_by_worth=True, context="scene", context_prior="flat")
-
-
-def played(base, case_id, outcomes, context):
-    for outcome in outcomes:
-        base = credit(base, case_id, outcome, context)
-    return base
 
 
 def test_a_play_in_context_counts_in_all_and_in_its_context():

@@ -7,7 +7,7 @@ import msgspec
 import pytest
 from hypothesis import given, strategies as st
 
-from qcbr.cases import Case, CaseBase, Kick, MetricPart, MetricScene, Problem, Solution, Wait, WalkTo
+from qcbr.cases import Case, CaseBase, MetricPart, MetricScene
 from qcbr.casebase_io import load_learned, save_learned
 from qcbr.credit import CaseRecord, Credit, InContext
 from qcbr.errors import QcbrError
@@ -17,20 +17,10 @@ from qcbr.metric import MetricRetriever
 from qcbr.preference import Preference
 from qcbr.retrieval import REACTIVE_ID, Retriever
 
-KICK = Solution(coordinator=(WalkTo(target="ball"), Kick()), teammates=((Wait(),),))
-PROBLEM = Problem(teammates=("l,f",), ball="f,c", opponents=("rf,f",))
-CB = CaseBase(cases=(Case(id="exact", problem=PROBLEM, solution=KICK),
-                     Case(id="near", problem=Problem(teammates=("lf,f",), ball="f,c", opponents=("rf,f",)),
-                          solution=KICK)))
-MID, WING = "ball f,c goal f,ft mates l,f", "ball f,c goal rf,ft mates l,f"
+from worth_scene import CB, KICK, MID, PROBLEM, WING, played
+
 COMPETES = LearningPolicy(rank_by_worth=True, reactive_competes=True)
 IN_CONTEXT = LearningPolicy(rank_by_worth=True, reactive_competes=True, context="scene")
-
-
-def played(base, case_id, outcomes, context=None):
-    for outcome in outcomes:
-        base = credit(base, case_id, outcome, context)
-    return base
 
 
 def test_the_reactive_play_is_credited_only_in_a_base_that_keeps_its_record():

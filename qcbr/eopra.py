@@ -52,11 +52,13 @@ def sector(bearing_rad: float, m: int = M, tol: float = TOLERANCE_RAD) -> int:
     if m < 1:
         raise QcbrError(f"granularity m must be a positive integer, got {m}")
     step = math.pi / m
-    a = bearing_rad % (2.0 * math.pi)
-    k = round(a / step)
-    if abs(a - k * step) <= tol:
-        return (2 * k) % (4 * m)
-    return (2 * math.floor(a / step) + 1) % (4 * m)
+    # the offset from the nearest ray, taken before wrapping: exact (IEEE remainder), so a bearing
+    # tol below a ray is on it as one tol above is (wrapping -tol first rounds it to just over tol)
+    off = math.remainder(bearing_rad, step)
+    ray = round((bearing_rad - off) / step)
+    if abs(off) <= tol:
+        return (2 * ray) % (4 * m)
+    return (2 * ray + (1 if off > 0 else -1)) % (4 * m)
 
 
 def region_of_sector(s: int) -> str:

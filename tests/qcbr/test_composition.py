@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from oracle import Oracle
 
@@ -160,13 +160,18 @@ def test_every_entry_is_non_empty():
 # --- soundness on random oriented points -----------------------------------------------------------
 
 lattice_heading = st.integers(0, 47).map(lambda k: k * math.pi / 24)  # rays of OPRA_1..6 included
-any_heading = st.floats(-math.pi, math.pi, allow_nan=False)
+# Off the rays, a heading keeps clear of the tolerance band around them (multiples of pi / 12 for
+# m = 1, 2, 4, 6): a point within the tolerance of a ray is on it for one observer and, after one
+# rounding, just off it for another, and composition assumes exact relations.
+any_heading = st.floats(-math.pi, math.pi, allow_nan=False).filter(
+    lambda h: abs(math.remainder(h, math.pi / 12)) > 1e-6)
 grid = st.integers(-3, 3).map(float)  # small grid: collinear and coincident triples are frequent
 oriented = st.tuples(grid, grid, st.one_of(lattice_heading, any_heading))
 
 
 @settings(max_examples=600, deadline=None)
 @given(a=oriented, b=oriented, c=oriented, m=st.sampled_from([1, 2, 4, 6]))
+@example(a=(0.0, 0.0, 0.0), b=(0.0, 0.0, 1e-9), c=(0.0, 0.0, 0.0), m=1)  # headings a tolerance apart, both ways
 def test_composition_is_sound(a, b, c, m):
     ab, bc, ac = eopra.relation(a, b, m), eopra.relation(b, c, m), eopra.relation(a, c, m)
     assert ac in table(m).compose(ab, bc)

@@ -30,6 +30,13 @@ def test_tolerance_puts_near_bearings_on_the_ray():
     assert eopra.sector(STEP + 1e-7, tol=1e-6) == 2
 
 
+@pytest.mark.parametrize("m", [1, 2, 6])
+def test_the_tolerance_is_as_wide_below_a_ray_as_above_it(m):
+    tol = eopra.TOLERANCE_RAD
+    assert eopra.sector(tol, m) == eopra.sector(-tol, m) == 0  # -tol wrapped is 2 pi - tol, rounded
+    assert eopra.sector(-tol, m, tol=0.0) == 4 * m - 1 and eopra.sector(tol, m, tol=0.0) == 1
+
+
 def test_negative_bearings_are_to_the_right():
     assert eopra.sector(-STEP / 2) == 23
     assert eopra.sector(-STEP) == 22

@@ -49,7 +49,8 @@ from experiment.launch import Launch, launch
 MATCH = Path(__file__).resolve().parent.parent / "compose" / "match.toml"
 _LAUNCH_TIMEOUT_S = 600.0
 _COMMANDS = keys.data_pattern(role="control", topic="command")
-_CPU_SAMPLE_S = 0.5
+# Often enough that a single-process trial, which can play in under half a second, gives several.
+_CPU_SAMPLE_S = 0.05
 _CLOCK_TICKS_PER_S = os.sysconf("SC_CLK_TCK")
 _CAMERAS = keys.sim_pattern(sensor="camera")
 # The runner's trials per hour are measured on this grid: two launches of four trials, paired.

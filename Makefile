@@ -5,7 +5,7 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
 
-.PHONY: install test-tools run test bench faults clean
+.PHONY: install compile test-tools run test bench faults clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -14,6 +14,12 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 install: $(STAMP)
+
+# Where PYTHONDONTWRITEBYTECODE is set, Python keeps nothing it compiles, and every process of every
+# launch (25 in a multi-process match) compiles the project's sources again: compiled once here
+# (only what changed since), and read by every process after.
+compile: install
+	@$(PY) -m compileall -q cross processes qcbr sim_bridge experiment tests
 
 # systemd-analyze, which the test of the systemd units runs, and Debian's headless-capable chromium,
 # which the view's browser tests drive: installed with apt-get where missing and make runs as root;
@@ -29,18 +35,18 @@ test-tools:
 # The default experiment: every packaged scene (training, then test) x qcbr, qcbr-paper, metric,
 # reactive x 4 paired trials, two launches at a time with the roles inside the simulator's
 # process (a few minutes); the table is printed and results/default/ keeps the rest.
-run: install
+run: compile
 	$(VENV)/bin/cross experiment --trials 4 --single-process --jobs 2 --out results/default
 
 # Two passes: everything in parallel on both cores, then the tests that time recoveries and clean-ups (the
 # manager's restarts and its trust in heartbeats, a killed experiment, the network namespaces, the fault suite, the view's browser latency) alone, so that the other tests'
 # load cannot make them miss their deadlines.
 SERIAL_TESTS := tests/cross/test_view_browser.py tests/cross/test_cross_manager.py tests/security/test_security_manager_forgery.py tests/security/test_security_flood.py tests/security/test_security_tls.py tests/experiment/test_experiment_run.py tests/experiment/test_learn_run.py tests/netns tests/faults
-test: install test-tools
+test: compile test-tools
 	$(PY) -m pytest -n 2 --dist loadgroup $(addprefix --ignore=,$(SERIAL_TESTS))
 	$(PY) -m pytest $(SERIAL_TESTS)
 
-bench: install
+bench: compile
 	$(VENV)/bin/qcbr bench retrieval --json
 	$(VENV)/bin/qcbr bench composition --json
 	$(VENV)/bin/cross bench transport --json
@@ -49,7 +55,7 @@ bench: install
 
 # The whole fault-injection suite and its table, the robots' links paired with UDP as a lossy
 # radio needs (docs/operations.md; make test runs a shortened form on TCP).
-faults: install
+faults: compile
 	$(PY) tests/faults/faults_suite.py --udp-links
 
 clean:

@@ -6,7 +6,9 @@ over as the Struct itself: no encoding, no decoding. It is encoded and put on ze
 subscriber of another session matches (zenoh's matching status), so observers such as
 ``cross echo`` and the experiment's ledger still see everything they subscribe to, and a process
 nobody listens to spends nothing on the wire. Samples from other sessions are decoded on the
-process's own thread (zenoh's callbacks only queue them) and handed over the same way.
+process's own thread (zenoh's callbacks only queue them) and handed over the same way: one
+zenoh subscriber per key expression, however many parts of the process subscribe to it, so a
+sample crosses into the process, and is decoded, once.
 
 Without a session the bus is purely in-process: the tests' chain of every robot's roles runs
 the same wiring and the same scheduling with no zenoh at all.
@@ -95,6 +97,7 @@ class Bus:
         self._subscriptions: list[Subscription] = []
         self._publishers: list[Publisher] = []
         self._zenoh_subscribers: list = []
+        self._remote: dict[str, list[Subscription]] = {}  # key expression -> its subscriptions, in order
         self.tap: Callable[[str, Message], None] | None = None
         """Called with ``(key, message)`` of every message this process's own publishers put, on
         the publishing thread, when set: a read-only look at the process's traffic (the view
@@ -108,14 +111,20 @@ class Bus:
         for publisher in self._publishers:
             if subscription.matches(publisher.key):
                 publisher.local.append(subscription)
-        if self.session is not None:
-            inbox = self.inbox
+        if self.session is None:
+            return
+        sharing = self._remote.get(key)
+        if sharing is not None:
+            sharing.append(subscription)
+            return
+        sharing = self._remote[key] = [subscription]
+        inbox = self.inbox
 
-            def on_sample(sample: zenoh.Sample) -> None:
-                inbox.put((subscription, None, sample))
+        def on_sample(sample: zenoh.Sample) -> None:
+            inbox.put((sharing, None, sample))
 
-            self._zenoh_subscribers.append(
-                self.session.declare_subscriber(key, on_sample, allowed_origin=zenoh.Locality.REMOTE))
+        self._zenoh_subscribers.append(
+            self.session.declare_subscriber(key, on_sample, allowed_origin=zenoh.Locality.REMOTE))
 
     def publisher(self, key: str, kind: type[Message], lossless: bool | None = None,
                   express: bool | None = None) -> Publisher:
@@ -144,16 +153,28 @@ class Bus:
         while True:
             if item is not WAKE:
                 subscription, key, message = item
-                if key is None:  # a zenoh sample from another session
-                    key = str(message.key_expr)
-                    message = subscription.decoder.decode(key, message.payload.to_bytes(), subscription.type,
-                                                          str(message.encoding))
-                if message is not None:
+                if key is None:  # a zenoh sample from another session, for every subscription of its key
+                    _deliver_sample(subscription, message, now)
+                else:
                     subscription.deliver(key, message, now)
             try:
                 item = get()
             except queue.Empty:
                 return True
+
+
+def _deliver_sample(subscriptions: list[Subscription], sample: zenoh.Sample, now: float) -> None:
+    """Decode ``sample`` once per message type and hand it to each of ``subscriptions`` in turn;
+    a payload one decoder refuses is refused by each subscription's own decoder, so each counts it."""
+    key, payload, encoding = str(sample.key_expr), sample.payload.to_bytes(), str(sample.encoding)
+    decoded: dict[type, Message | None] = {}
+    for subscription in subscriptions:
+        kind = subscription.type
+        message = decoded.get(kind, payload)
+        if message is payload or message is None:
+            message = decoded[kind] = subscription.decoder.decode(key, payload, kind, encoding)
+        if message is not None:
+            subscription.deliver(key, message, now)
 
 
 def decoder_for(name: str) -> Decoder:

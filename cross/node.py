@@ -24,7 +24,7 @@ from cross import keys
 from cross.bus import Bus, decoder_for
 from cross.channels import Fifo, LatestValue, Synchronised
 from cross.config import ConfigError
-from cross.messages import Clock, Heartbeat, Message, Referee
+from cross.messages import Heartbeat, Message, Referee
 from cross.role import Every, Input, OnTick, Role, RoleContext, same_tick
 from cross.shutdown import Shutdown
 
@@ -33,10 +33,11 @@ IDLE_WAKE_S = 0.05  # how often an idle loop looks at the stop request
 _STEP_TIMES_KEPT = 256
 _TRIAL = "_trial"  # the referee input the shell adds to a role that resets but reads no referee
 FUTURE_TICKS = 8
-"""How far past the simulator's newest clock beat a message's tick may be. Every message of tick
-t derives from the sensors of tick t, published after the beat of t - 1; the margin absorbs one
-link running late behind another, and a message beyond it is forged or broken: refused, and
-counted with the refused payloads (a far-future tick would otherwise hold a role's channels)."""
+"""How far past the simulator's newest tick (:class:`_Clock`) a message's tick may be. Every
+message of tick t derives from the sensors of tick t, published after the beat of t - 1; the
+margin absorbs one link running late behind another, and a message beyond it is forged or
+broken: refused, and counted with the refused payloads (a far-future tick would otherwise hold
+a role's channels)."""
 DUPLICATE_GAP_S = 0.1
 """The shortest time between two steps a trigger key's same tick may cause (:meth:`_Node._fresh`)."""
 _log = logging.getLogger("cross.node")
@@ -100,12 +101,12 @@ class _Node:
         return receive
 
     def _fresh(self, key: str, tick: int, now: float, trigger: bool) -> bool:
-        """Whether a message may be taken in: a newer tick than its key's last, or an older one
-        once the simulator's clock went back since (a new bridge; or no clock at all), or the same tick again (on the
-        trigger input at most every ``DUPLICATE_GAP_S``: the simulator repeats its first tick
-        until every robot answered). Old ticks would otherwise overwrite a synchronised input's
-        value of the tick it waits for, and reset a role as if the simulator had restarted, and a
-        flood of repeated ticks would force steps."""
+        """Whether a message may be taken in: a newer tick than its key's last, an older one once
+        the simulator's ticks went back since (a new bridge; or no simulator), or the same tick
+        again (on the trigger input at most every ``DUPLICATE_GAP_S``: the simulator repeats its
+        first tick until every robot answered). Old ticks would otherwise overwrite a synchronised
+        input's value of the tick it waits for and reset a role as if the simulator had
+        restarted; a flood of repeated ticks would force steps."""
         if tick < 0:
             return True
         newest, clock = self._newest, self.clock
@@ -272,9 +273,7 @@ def _reads_referee(spec: Input) -> bool:
 def _channel(spec: Input) -> LatestValue | Fifo | Synchronised:
     if spec.kind == "sync":
         return Synchronised(spec.publishers or (spec.key,), spec.lag)
-    if spec.kind == "fifo":
-        return Fifo(spec.capacity)
-    return LatestValue()
+    return Fifo(spec.capacity) if spec.kind == "fifo" else LatestValue()
 
 
 def _deadlines(role: Role, specs: Mapping[str, Input], params: Mapping[str, Any]) -> dict[str, float]:
@@ -286,18 +285,19 @@ def _deadlines(role: Role, specs: Mapping[str, Input], params: Mapping[str, Any]
 
 
 class _Clock:
-    """The simulator's newest clock beat this process heard (-1: none, e.g. on a real robot), and
-    how often it went back (a restarted simulator counts again)."""
+    """The simulator's newest tick this process heard (-1: none, e.g. on a real robot), and how
+    often it went back (a restarted simulator counts again). Read from the referee, published
+    with every tick just before its clock beat: nearly every role reads the referee already, and
+    the bus takes a key in once for all its subscribers, so this costs no message of its own."""
 
     def __init__(self, bus: Bus) -> None:
-        self.tick = -1
-        self.restarts = 0
-        bus.subscribe(keys.SIM_CLOCK, Clock, self._beat, decoder_for("clock"))
+        self.tick, self.restarts = -1, 0
+        bus.subscribe(keys.SIM_REFEREE, Referee, self._beat, decoder_for("clock"))
 
-    def _beat(self, key: str, clock: Clock, now: float) -> None:
-        if clock.tick < self.tick or self.tick < 0:  # a restart, or the first beat: a new count
+    def _beat(self, key: str, referee: Referee, now: float) -> None:
+        if referee.tick < self.tick or self.tick < 0:  # a restart, or the first tick: a new count
             self.restarts += 1
-        self.tick = clock.tick  # the newest, not the highest
+        self.tick = referee.tick  # the newest, not the highest
 
 
 class NodeLoop:

@@ -327,49 +327,49 @@ def open_own_session(hub):
 
 def test_a_message_ticks_beyond_the_simulator_s_clock_is_refused_and_counted():
     from cross.codec import Decoder
-    from cross.messages import Clock
+    from cross.messages import Referee
     from cross.node import FUTURE_TICKS, NodeLoop
 
     bus = Bus(None)
     loop = NodeLoop(bus, [(RoleContext(team="blue", robot=1), echo(RoleContext(team="blue", robot=1)))])
     pongs: list[Pose] = []
     bus.subscribe(PONG, Pose, lambda key, msg, now: pongs.append(msg), Decoder())
-    ping, clock = bus.publisher(PING, Pose), bus.publisher(keys.SIM_CLOCK, Clock)
+    ping, referee = bus.publisher(PING, Pose), bus.publisher(keys.SIM_REFEREE, Referee)
 
     def send(tick: int) -> None:
         ping.put(Pose(tick=tick, x_m=0.0, y_m=0.0, theta_rad=0.0))
         for _ in range(3):
             loop.turn(time.monotonic())
 
-    send(10**9)  # before any clock beat (a real robot has none): no bound
-    clock.put(Clock(tick=5, sim_time_s=0.25, dt_s=0.05))
+    send(10**9)  # before the simulator's first tick (a real robot has none): no bound
+    referee.put(Referee(tick=5, state="playing"))
     send(5 + FUTURE_TICKS)  # positive control: within the margin
     send(6 + FUTURE_TICKS)  # forged: past it
     assert [p.tick for p in pongs] == [10**9, 5 + FUTURE_TICKS]
     assert loop.nodes[0].refused == 1
 
 
-def test_old_ticks_are_refused_until_the_clock_goes_back_and_a_repeated_tick_steps_at_most_every_gap():
+def test_old_ticks_are_refused_until_the_simulator_s_ticks_go_back_and_a_repeated_tick_steps_at_most_every_gap():
     """A flood of old or repeated ticks (issue: 20,000 camera messages stalled lockstep, reset
-    roles and changed a trial): an old tick is refused and counted unless the simulator's clock
+    roles and changed a trial): an old tick is refused and counted unless the simulator's ticks
     went back since (a new bridge replays from its first tick), and the same tick again causes a
     step at most every DUPLICATE_GAP_S (the simulator repeats its first tick at start-up)."""
     from cross.codec import Decoder
-    from cross.messages import Clock
+    from cross.messages import Referee
     from cross.node import DUPLICATE_GAP_S, NodeLoop
 
     bus = Bus(None)
     loop = NodeLoop(bus, [(RoleContext(team="blue", robot=1), echo(RoleContext(team="blue", robot=1)))])
     pongs: list[Pose] = []
     bus.subscribe(PONG, Pose, lambda key, msg, now: pongs.append(msg), Decoder())
-    ping, clock = bus.publisher(PING, Pose), bus.publisher(keys.SIM_CLOCK, Clock)
+    ping, referee = bus.publisher(PING, Pose), bus.publisher(keys.SIM_REFEREE, Referee)
 
     def send(tick: int, x: float = 0.0) -> None:
         ping.put(Pose(tick=tick, x_m=x, y_m=0.0, theta_rad=0.0))
         for _ in range(3):
             loop.turn(time.monotonic())
 
-    clock.put(Clock(tick=20, sim_time_s=1.0, dt_s=0.05))
+    referee.put(Referee(tick=20, state="playing"))
     send(20)
     send(19, x=9.0)  # an old tick: refused
     for _ in range(50):  # a burst of the same tick: no step
@@ -378,6 +378,6 @@ def test_old_ticks_are_refused_until_the_clock_goes_back_and_a_repeated_tick_ste
     time.sleep(DUPLICATE_GAP_S)
     send(20)  # the same tick after the gap: a step, answered with the outputs of tick 20
     assert [(p.tick, p.x_m) for p in pongs] == [(20, 0.0), (20, 0.0)]
-    clock.put(Clock(tick=3, sim_time_s=0.15, dt_s=0.05))  # a new bridge counts from its first tick
+    referee.put(Referee(tick=3, state="playing"))  # a new bridge counts from its first tick
     send(3, x=1.0)
     assert [(p.tick, p.x_m) for p in pongs][-1] == (3, 1.0) and loop.nodes[0].refused == 51

@@ -55,8 +55,9 @@ def _hub_up(port: int, timeout_s: float = 60.0) -> None:
     raise AssertionError(f"no hub listened on port {port}")
 
 
-def _flood(port: int) -> int:
-    """Replay the newest camera message of blue/1, FLOOD times over FLOOD_S; how many were sent."""
+def _flood(port: int) -> tuple[int, float]:
+    """Replay the newest camera message of blue/1, FLOOD times over FLOOD_S; how many were sent,
+    and when the first was (monotonic)."""
     _hub_up(port)
     latest: list[tuple[bytes, object]] = []
     with open_session(SessionConfig(mode="client", listen=[], connect=[f"tcp/127.0.0.1:{port}"])) as session:
@@ -72,7 +73,7 @@ def _flood(port: int) -> int:
             publisher.put(payload, encoding=encoding)
             sent += 1
             time.sleep(max(0.0, start + sent * FLOOD_S / FLOOD - time.monotonic()))
-    return sent
+    return sent, start
 
 
 @pytest.mark.slow
@@ -81,22 +82,28 @@ def test_a_flood_of_replayed_camera_messages_changes_no_trial_kills_nothing_and_
     reference, _ = _outcomes(_launch(free_port(), tmp_path / "reference"))
     port = free_port()
     flooded = _launch(port, tmp_path / "flooded")
-    refused: list[int] = []
+    refused: list[tuple[float, int]] = []  # (when, the count then)
     flooding = threading.Event()
     flooding.set()
 
-    def watch() -> None:  # the counts while the launch still runs (it may end soon after the flood)
+    def watch() -> None:  # the counts while the launch still runs (it may end before the flood does)
         while flooding.is_set():
-            refused.append(_vision_refusals(port))
+            count = _vision_refusals(port)
+            refused.append((time.monotonic(), count))
 
     _hub_up(port)
     watcher = threading.Thread(target=watch, daemon=True)
     watcher.start()
-    sent = _flood(port)
+    sent, started = _flood(port)
     flooding.clear()
     watcher.join(60)
     outcomes, log = _outcomes(flooded)
     assert sent == FLOOD
     assert outcomes == reference and all(misses == 0 for *_, misses in outcomes), (outcomes, reference)
     assert "killing it" not in log and "restarting" not in log, log[-2000:]
-    assert max(refused, default=0) > FLOOD / 2, f"the vision role counted {refused} refusals of {sent} replays"
+    # The last count the launch gave, against the replays sent by then (the flood goes on at an
+    # even rate, and on a fast machine the launch ends before it does): most of them refused.
+    at, count = max(((at, count) for at, count in refused if count > 0), default=(started, 0))
+    by_then = min(sent, (at - started) * FLOOD / FLOOD_S)
+    assert by_then > FLOOD / 10, f"the launch counted no refusals past the flood's first tenth: {refused}"
+    assert count > by_then / 2, f"the vision role counted {count} refusals of {by_then:.0f} replays by then"

@@ -282,6 +282,14 @@ class Intent(Message):
     assignments: list[Assignment] = []
 
 
+class Retrieved(Message):
+    """``cross/<team>/<robot>/decision/retrieval``: the retrieval of the intent of the same tick,
+    published only on the ticks that make one: an observer of the decisions (the experiment's
+    ledger) hears them without every intent of every tick."""
+
+    record: RetrievalRecord
+
+
 class Motion(Message):
     """``cross/<team>/<robot>/planning/motion``: desired body motion, robot frame."""
 
@@ -331,5 +339,5 @@ class Status(Message):
 
 ALL: tuple[type[Message], ...] = (
     Clock, Camera, Imu, Odometry, Referee, Truth, Head, Command, Percepts, Pose, TeamState,
-    Intent, Motion, Heartbeat, Status,
+    Intent, Retrieved, Motion, Heartbeat, Status,
 )

@@ -1,8 +1,8 @@
 """Which retrievals the running system made in which trial, heard over zenoh.
 
-The runner's own session subscribes to every robot's intent and to the referee. An intent carries
-a :class:`~cross.messages.RetrievalRecord` only on the tick its retrieval was made, so a retrieval
-is identified by (team, robot, tick). The referee says which trial is playing from which tick on
+The runner's own session subscribes to every robot's retrievals (``decision/retrieval``, a
+:class:`~cross.messages.Retrieved` on the ticks that make one, not every intent of every tick)
+and to the referee. A retrieval is identified by (team, robot, tick). The referee says which trial is playing from which tick on
 (ticks count on across the trials of a launch), which places every retrieval in its trial.
 
 With ``capture``, the ledger also hears the simulator's truth and keeps, for each adopted
@@ -23,10 +23,10 @@ import zenoh
 
 from cross import keys
 from cross.codec import Decoder
-from cross.messages import Intent, Referee, Truth
+from cross.messages import Referee, Retrieved, Truth
 from experiment.results import Retrieval
 
-INTENTS = keys.data_pattern(role="decision", topic="intent")
+RETRIEVALS = keys.data_pattern(role="decision", topic="retrieval")
 _TRUTHS_KEPT = 400  # ticks of truth kept for a decision whose intent comes after it
 
 
@@ -62,7 +62,7 @@ class RetrievalLedger:
         def hand_off(sample: zenoh.Sample) -> None:
             self.inbox.put((str(sample.key_expr), sample.payload.to_bytes(), str(sample.encoding)))
 
-        keys_heard = [INTENTS, keys.SIM_REFEREE] + ([keys.SIM_TRUTH] if self.capture else [])
+        keys_heard = [RETRIEVALS, keys.SIM_REFEREE] + ([keys.SIM_TRUTH] if self.capture else [])
         return [session.declare_subscriber(key, hand_off) for key in keys_heard]
 
     def drain(self) -> None:
@@ -87,18 +87,18 @@ class RetrievalLedger:
                         del self._truths[next(iter(self._truths))]
                     self._match_truths()
                 continue
-            intent = self.decoder.decode(key, payload, Intent, encoding)
+            retrieved = self.decoder.decode(key, payload, Retrieved, encoding)
             # A record of no time is a strategy's note that it had nothing to retrieve with
             # (e.g. the metric method seeing no teammate), not a retrieval.
-            if intent is None or intent.retrieval is None or intent.retrieval.time_us <= 0:
+            if retrieved is None or retrieved.record.time_us <= 0:
                 continue
+            record = retrieved.record
             _, team, robot, *_ = key.split("/")
             made = self._made.setdefault((team, robot), {})
-            made[intent.tick] = Retrieval(time_us=intent.retrieval.time_us, case=intent.retrieval.case,
-                                          cpu_us=intent.retrieval.cpu_us, adopted=intent.retrieval.adopted,
-                                          robot=f"{team}/{robot}")
-            if self.capture and intent.retrieval.adopted and not intent.retrieval.fallback:
-                self._waiting.append((intent.tick, team, int(robot), intent.retrieval.case))
+            made[retrieved.tick] = Retrieval(time_us=record.time_us, case=record.case, cpu_us=record.cpu_us,
+                                             adopted=record.adopted, robot=f"{team}/{robot}")
+            if self.capture and record.adopted and not record.fallback:
+                self._waiting.append((retrieved.tick, team, int(robot), record.case))
                 self._match_truths()
 
     def _match_truths(self) -> None:

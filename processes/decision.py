@@ -26,7 +26,7 @@ import msgspec
 
 from cross import keys
 from cross.config import ConfigError
-from cross.messages import Assignment, Imu, Intent, Percepts, Pose, Referee, TeamState
+from cross.messages import Assignment, Imu, Intent, Percepts, Pose, Referee, Retrieved, TeamState
 from cross.role import Input, OnTick, Output, Role, RoleContext, same_tick
 from cross.role_process import main
 from processes.case_sharing import CaseShare
@@ -210,6 +210,7 @@ class SharingDecisionInputs(DecisionInputs):
 class DecisionOutputs(msgspec.Struct):
     intent: Intent
     share: CaseShare | None = None
+    retrieval: Retrieved | None = None  # the intent's retrieval, on the ticks that make one
 
 
 def make_role(ctx: RoleContext) -> Role:
@@ -239,7 +240,8 @@ def make_role(ctx: RoleContext) -> Role:
                                getattr(inputs, "shared", ()))
         # Nothing is sent on a trial's last tick: the next trial starts without what came before.
         ending = inputs.referee is not None and inputs.referee.state == "finished"
-        return DecisionOutputs(chosen, None if decision.learner is None or ending else decision.learner.take_share())
+        return DecisionOutputs(chosen, None if decision.learner is None or ending else decision.learner.take_share(),
+                               None if chosen.retrieval is None else Retrieved(record=chosen.retrieval))
 
     inputs = {
         "pose": Input(mine("localization", "pose"), Pose),
@@ -248,7 +250,8 @@ def make_role(ctx: RoleContext) -> Role:
         "referee": same_tick(keys.SIM_REFEREE, Referee),
         "team": team,
     }
-    outputs = {"intent": Output(mine("decision", "intent"), Intent)}
+    outputs = {"intent": Output(mine("decision", "intent"), Intent),
+               "retrieval": Output(mine("decision", "retrieval"), Retrieved)}
     reads = _wire_sharing(ctx, wiring.learning, inputs, outputs)
     return Role(name="decision", step=step, reads=reads, reset=decision.reset,
                 inputs=inputs, outputs=outputs, trigger=OnTick("pose"))

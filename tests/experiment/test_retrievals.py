@@ -5,14 +5,13 @@ import time
 from cross.codec import encode, encoding_of
 from cross.config import SessionConfig, free_port
 from cross.keys import SIM_REFEREE
-from cross.messages import Intent, Referee, RetrievalRecord, WaitAction
+from cross.messages import Referee, RetrievalRecord, Retrieved
 from cross.session import open_session
 from experiment.retrievals import RetrievalLedger
 
 
-def intent(tick, time_us=None, case="c"):
-    retrieval = None if time_us is None else RetrievalRecord(case=case, time_us=time_us)
-    return Intent(tick=tick, strategy="qcbr", action=WaitAction(), retrieval=retrieval)
+def retrieved(tick, time_us, case="c"):
+    return Retrieved(tick=tick, record=RetrievalRecord(case=case, time_us=time_us))
 
 
 def test_retrievals_land_in_their_trial_once_each():
@@ -28,14 +27,13 @@ def test_retrievals_land_in_their_trial_once_each():
 
         put(SIM_REFEREE, Referee(tick=10, state="playing", trial=4))
         put(SIM_REFEREE, Referee(tick=11, state="playing", trial=4))  # every tick says so
-        put("cross/blue/1/decision/intent", intent(12, 150.0, "first"))
-        put("cross/blue/1/decision/intent", intent(12, 150.0, "first"))  # republished
-        put("cross/blue/1/decision/intent", intent(13))  # no retrieval on this tick
-        put("cross/blue/1/decision/intent", intent(14, 0.0, "reactive"))  # nothing retrieved
-        put("cross/blue/2/decision/intent", intent(12, 90.0, "other robot"))
+        put("cross/blue/1/decision/retrieval", retrieved(12, 150.0, "first"))
+        put("cross/blue/1/decision/retrieval", retrieved(12, 150.0, "first"))  # republished
+        put("cross/blue/1/decision/retrieval", retrieved(14, 0.0, "reactive"))  # nothing retrieved
+        put("cross/blue/2/decision/retrieval", retrieved(12, 90.0, "other robot"))
         put(SIM_REFEREE, Referee(tick=40, state="playing", trial=5))
-        put("cross/blue/1/decision/intent", intent(41, 70.0, "second trial"))
-        robot.put("cross/blue/1/decision/intent", b"\x00not msgpack")
+        put("cross/blue/1/decision/retrieval", retrieved(41, 70.0, "second trial"))
+        robot.put("cross/blue/1/decision/retrieval", b"\x00not msgpack")
         for _ in range(50):
             time.sleep(0.1)
             ledger.drain()

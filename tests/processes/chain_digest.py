@@ -28,7 +28,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from role_chain import play  # noqa: E402
 
-from cross.messages import Heartbeat  # noqa: E402
+from cross.messages import Heartbeat, Retrieved  # noqa: E402
 from sim_bridge.perception import resolve  # noqa: E402
 from sim_bridge.scenario import load_scenario  # noqa: E402
 from sim_bridge.trial import Trial  # noqa: E402
@@ -61,7 +61,9 @@ def digest(scenario: str, trial: int, perception: str | None, params: dict) -> d
     sha, count = hashlib.sha256(), [0]
 
     def tap(key: str, message) -> None:
-        if not isinstance(message, Heartbeat):
+        # A retrieval repeats its intent's record: left out, so trees from before it was
+        # published give the same digests.
+        if not isinstance(message, (Heartbeat, Retrieved)):
             sha.update(key.encode())
             sha.update(msgspec.msgpack.encode(_without_wall_clock(msgspec.to_builtins(message))))
             count[0] += 1

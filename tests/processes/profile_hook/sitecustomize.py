@@ -18,5 +18,18 @@ if os.environ.get("CROSS_PROFILE_DIR") and "sim_bridge.bridge" in sys.orig_argv:
     _profile = cProfile.Profile(time.thread_time) if os.environ.get("CROSS_PROFILE_TIMER") == "thread" \
         else cProfile.Profile()
     _out = os.path.join(os.environ["CROSS_PROFILE_DIR"], f"bridge-{os.getpid()}.prof")
-    atexit.register(lambda: (_profile.disable(), _profile.dump_stats(_out)))
+    def _dump() -> None:
+        _profile.disable()
+        _profile.dump_stats(_out)
+
+    atexit.register(_dump)
+    # The bridge ends through os._exit once its session is closed (cross.role_process.leave_process),
+    # which runs no atexit handler: the profile is written on the way out there too.
+    _leave = os._exit
+
+    def _exit(code: int) -> None:
+        _dump()
+        _leave(code)
+
+    os._exit = _exit
     _profile.enable()

@@ -25,6 +25,7 @@ from cross.bus import Bus, decoder_for
 from cross.channels import Fifo, LatestValue, Synchronised
 from cross.config import ConfigError
 from cross.messages import Heartbeat, Message, Referee
+from cross.node_inputs import Freshness, SharedInputs, SimClock
 from cross.role import Every, Input, OnTick, Role, RoleContext, same_tick
 from cross.shutdown import Shutdown
 
@@ -32,31 +33,29 @@ HEARTBEAT_PERIOD_S = 0.25
 IDLE_WAKE_S = 0.05  # how often an idle loop looks at the stop request
 _STEP_TIMES_KEPT = 256
 _TRIAL = "_trial"  # the referee input the shell adds to a role that resets but reads no referee
-FUTURE_TICKS = 8
-"""How far past the simulator's newest tick (:class:`_Clock`) a message's tick may be. Every
-message of tick t derives from the sensors of tick t, published after the beat of t - 1; the
-margin absorbs one link running late behind another, and a message beyond it is forged or
-broken: refused, and counted with the refused payloads (a far-future tick would otherwise hold
-a role's channels)."""
-DUPLICATE_GAP_S = 0.1
-"""The shortest time between two steps a trigger key's same tick may cause (:meth:`_Node._fresh`)."""
 _log = logging.getLogger("cross.node")
 
 
 class _Node:
     """One role inside a shell: its channels, publishers, pending steps and counters."""
 
-    def __init__(self, bus: Bus, ctx: RoleContext, role: Role, received: set, clock: _Clock) -> None:
-        self.ctx, self.role, self.received, self.clock = ctx, role, received, clock
+    def __init__(self, bus: Bus, ctx: RoleContext, role: Role, received: set, shared: SharedInputs) -> None:
+        self.ctx, self.role, self.received = ctx, role, received
         specs = inputs_of(role)
         # the input whose referee tells the shell that a new trial starts
         self._trial_input = next((name for name, spec in specs.items() if _reads_referee(spec)), None)
+        self._trigger_input = role.trigger.input if isinstance(role.trigger, OnTick) else None
         self.deadline_s = _deadlines(role, specs, ctx.params)
         self.decoder = decoder_for(role.name)
-        self.channels = {name: _channel(spec) for name, spec in specs.items()}
+        self._freshness = Freshness(shared.clock)
+        self.inputs = self.outputs = self.steps = self.sync_timeouts = self.refused = 0
+        # A synchronised input other than the trigger is read, not consumed: shared with the
+        # process's other readers of it (cross.node_inputs).
+        self.channels = {name: shared.channel(spec, self, self.decoder)
+                         if spec.kind == "sync" and name != self._trigger_input else _channel(spec)
+                         for name, spec in specs.items()}
         self._synchronised = [(name, c) for name, c in self.channels.items() if isinstance(c, Synchronised)]
         several = {name for name, spec in specs.items() if spec.kind == "sync" and spec.publishers}
-        self._trigger_input = role.trigger.input if isinstance(role.trigger, OnTick) else None
         self._readers = [(name, _reader(channel, name == self._trigger_input, name in several), channel)
                          for name, channel in self.channels.items()]
         coalesce = ctx.mode == "realtime" and self._trigger_input is not None \
@@ -67,29 +66,26 @@ class _Node:
         self.heartbeat = bus.publisher(keys.heartbeat_key(ctx.team, ctx.robot, role.name), Heartbeat,
                                        lossless=False, express=False)
         self.next_due = time.monotonic()
-        self.inputs = self.outputs = self.steps = self.sync_timeouts = self.refused = 0
         self.last_tick = -1
         self.step_us: deque[float] = deque(maxlen=_STEP_TIMES_KEPT)
         self.step_us_max = 0.0
         self._trial: tuple[int, int] | None = None
         self._trial_tick = -1  # the last tick stepped, to see ticks going back
         self._stepped: tuple[int, msgspec.Struct] | None = None  # the last tick stepped, its outputs
-        # input key -> its newest tick, when it was last let in, the clock's restarts by then
-        self._newest: dict[str, tuple[int, float, int]] = {}
         for name, spec in specs.items():
-            bus.subscribe(spec.key, spec.type, self._receiver(name), self.decoder)
+            if not (spec.kind == "sync" and name != self._trigger_input):
+                bus.subscribe(spec.key, spec.type, self._receiver(name), self.decoder)
         self.token = None if bus.session is None else \
             bus.session.liveliness().declare_token(keys.liveliness_key(ctx.team, ctx.robot, role.name))
 
     def _receiver(self, name: str):
         channel = self.channels[name]
         trigger = name == self._trigger_input
-
-        clock, fresh, push, received = self.clock, self._fresh, channel.push, self.received
+        admits, push, received = self._freshness.admits, channel.push, self.received
 
         def receive(key: str, msg: Message, now: float) -> None:
             tick = msg.tick
-            if 0 <= clock.tick < tick - FUTURE_TICKS or not fresh(key, tick, now, trigger):
+            if not admits(key, tick, now, trigger):
                 self.refused += 1
                 return
             self.inputs += 1
@@ -99,30 +95,6 @@ class _Node:
             received.add(self)
 
         return receive
-
-    def _fresh(self, key: str, tick: int, now: float, trigger: bool) -> bool:
-        """Whether a message may be taken in: a newer tick than its key's last, an older one once
-        the simulator's ticks went back since (a new bridge; or no simulator), or the same tick
-        again (on the trigger input at most every ``DUPLICATE_GAP_S``: the simulator repeats its
-        first tick until every robot answered). Old ticks would otherwise overwrite a synchronised
-        input's value of the tick it waits for and reset a role as if the simulator had
-        restarted; a flood of repeated ticks would force steps."""
-        if tick < 0:
-            return True
-        newest, clock = self._newest, self.clock
-        last = newest.get(key)
-        if last is None or tick > last[0]:  # the usual case: the next tick
-            newest[key] = (tick, now, clock.restarts)
-            return True
-        if tick < last[0]:
-            restarted = clock.tick < 0 or clock.restarts > last[2]
-            if restarted:
-                newest[key] = (tick, now, clock.restarts)
-            return restarted
-        if not trigger or now - last[1] >= DUPLICATE_GAP_S:
-            newest[key] = (tick, now, clock.restarts)
-            return True
-        return False
 
     def poll(self, now: float) -> float:
         """Take every step that is due and ready; returns when this node next needs a look."""
@@ -284,22 +256,6 @@ def _deadlines(role: Role, specs: Mapping[str, Input], params: Mapping[str, Any]
     return {name: spec.deadline_s if override is None else float(override) for name, spec in specs.items()}
 
 
-class _Clock:
-    """The simulator's newest tick this process heard (-1: none, e.g. on a real robot), and how
-    often it went back (a restarted simulator counts again). Read from the referee, published
-    with every tick just before its clock beat: nearly every role reads the referee already, and
-    the bus takes a key in once for all its subscribers, so this costs no message of its own."""
-
-    def __init__(self, bus: Bus) -> None:
-        self.tick, self.restarts = -1, 0
-        bus.subscribe(keys.SIM_REFEREE, Referee, self._beat, decoder_for("clock"))
-
-    def _beat(self, key: str, referee: Referee, now: float) -> None:
-        if referee.tick < self.tick or self.tick < 0:  # a restart, or the first tick: a new count
-            self.restarts += 1
-        self.tick = referee.tick  # the newest, not the highest
-
-
 class NodeLoop:
     """The roles of one process on its bus, in one thread: the shell's loop, a turn at a time.
 
@@ -313,8 +269,8 @@ class NodeLoop:
                  heartbeat_period_s: float = HEARTBEAT_PERIOD_S) -> None:
         self.bus = bus
         self._received: set[_Node] = set()
-        clock = _Clock(bus)
-        self.nodes = [_Node(bus, ctx, role, self._received, clock) for ctx, role in roles]
+        shared = SharedInputs(bus, SimClock(bus), self._received)
+        self.nodes = [_Node(bus, ctx, role, self._received, shared) for ctx, role in roles]
         self.heartbeat_period_s = heartbeat_period_s
         now = time.monotonic()
         self._next_beat = now

@@ -240,16 +240,13 @@ def make_role(ctx: RoleContext) -> Role:
                                getattr(inputs, "shared", ()))
         # Nothing is sent on a trial's last tick: the next trial starts without what came before.
         ending = inputs.referee is not None and inputs.referee.state == "finished"
-        return DecisionOutputs(chosen, None if decision.learner is None or ending else decision.learner.take_share(),
-                               None if chosen.retrieval is None else Retrieved(record=chosen.retrieval))
+        share = None if decision.learner is None or ending else decision.learner.take_share()
+        return DecisionOutputs(chosen, share, None if chosen.retrieval is None else Retrieved(record=chosen.retrieval))
 
-    inputs = {
-        "pose": Input(mine("localization", "pose"), Pose),
-        "percepts": same_tick(mine("vision", "percepts"), Percepts),
-        "imu": same_tick(keys.sim_key(ctx.team, ctx.robot, "imu"), Imu),
-        "referee": same_tick(keys.SIM_REFEREE, Referee),
-        "team": team,
-    }
+    inputs = {"pose": Input(mine("localization", "pose"), Pose),
+              "percepts": same_tick(mine("vision", "percepts"), Percepts),
+              "imu": same_tick(keys.sim_key(ctx.team, ctx.robot, "imu"), Imu),
+              "referee": same_tick(keys.SIM_REFEREE, Referee), "team": team}
     outputs = {"intent": Output(mine("decision", "intent"), Intent),
                "retrieval": Output(mine("decision", "retrieval"), Retrieved)}
     reads = _wire_sharing(ctx, wiring.learning, inputs, outputs)

@@ -275,7 +275,7 @@ def _in_process(role: Role):
 def test_the_shell_steps_a_tick_once_and_answers_it_again_with_the_same_outputs():
     steps, resets = [], []
     tick, pongs = _in_process(_recording_role(steps, resets))
-    from cross.node import DUPLICATE_GAP_S
+    from cross.node_inputs import DUPLICATE_GAP_S
 
     tick(0)
     time.sleep(DUPLICATE_GAP_S)
@@ -328,7 +328,8 @@ def open_own_session(hub):
 def test_a_message_ticks_beyond_the_simulator_s_clock_is_refused_and_counted():
     from cross.codec import Decoder
     from cross.messages import Referee
-    from cross.node import FUTURE_TICKS, NodeLoop
+    from cross.node import NodeLoop
+    from cross.node_inputs import FUTURE_TICKS
 
     bus = Bus(None)
     loop = NodeLoop(bus, [(RoleContext(team="blue", robot=1), echo(RoleContext(team="blue", robot=1)))])
@@ -356,7 +357,8 @@ def test_old_ticks_are_refused_until_the_simulator_s_ticks_go_back_and_a_repeate
     step at most every DUPLICATE_GAP_S (the simulator repeats its first tick at start-up)."""
     from cross.codec import Decoder
     from cross.messages import Referee
-    from cross.node import DUPLICATE_GAP_S, NodeLoop
+    from cross.node import NodeLoop
+    from cross.node_inputs import DUPLICATE_GAP_S
 
     bus = Bus(None)
     loop = NodeLoop(bus, [(RoleContext(team="blue", robot=1), echo(RoleContext(team="blue", robot=1)))])

@@ -1,0 +1,126 @@
+"""What the nodes of one process share of their inputs: the simulator's tick, which ticks may be
+taken in, and the synchronised inputs several of them read alike.
+
+Several roles of one process often wait for the same synchronised input: every role for the
+referee (its trials), a robot's vision, localization and planning for its odometry, three roles
+for its IMU, its percepts and pose. Such an input is taken in once for them all: one
+subscription, one check of its ticks, one history, which each of them reads (reading a
+synchronised input changes nothing), and each is woken when a message arrives. What a role
+consumes alone (a fifo, which its step drains; the input whose messages trigger its steps) stays
+its own. In a single-process launch this halves the messages the shell hands over.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+from cross import keys
+from cross.bus import Bus, decoder_for
+from cross.channels import Synchronised
+from cross.codec import Decoder
+from cross.messages import Message, Referee
+from cross.role import Input
+
+FUTURE_TICKS = 8
+"""How far past the simulator's newest tick (:class:`SimClock`) a message's tick may be. Every
+message of tick t derives from the sensors of tick t, published after the beat of t - 1; the
+margin absorbs one link running late behind another, and a message beyond it is forged or
+broken: refused, and counted with the refused payloads (a far-future tick would otherwise hold
+a role's channels)."""
+DUPLICATE_GAP_S = 0.1
+"""The shortest time between two steps a trigger key's same tick may cause (:class:`Freshness`)."""
+
+
+class SimClock:
+    """The simulator's newest tick this process heard (-1: none, e.g. on a real robot), and how
+    often it went back (a restarted simulator counts again). Read from the referee, published
+    with every tick just before its clock beat: nearly every role reads the referee already, and
+    the bus takes a key in once for all its subscribers, so this costs no message of its own."""
+
+    def __init__(self, bus: Bus) -> None:
+        self.tick, self.restarts = -1, 0
+        bus.subscribe(keys.SIM_REFEREE, Referee, self._beat, decoder_for("clock"))
+
+    def _beat(self, key: str, referee: Referee, now: float) -> None:
+        if referee.tick < self.tick or self.tick < 0:  # a restart, or the first tick: a new count
+            self.restarts += 1
+        self.tick = referee.tick  # the newest, not the highest
+
+
+class Freshness:
+    """Which messages of an input's keys may be taken in."""
+
+    def __init__(self, clock: SimClock) -> None:
+        self.clock = clock
+        # input key -> its newest tick, when it was last let in, the clock's restarts by then
+        self._newest: dict[str, tuple[int, float, int]] = {}
+
+    def admits(self, key: str, tick: int, now: float, trigger: bool) -> bool:
+        """Not more than ``FUTURE_TICKS`` past the simulator's tick, and: a newer tick than its
+        key's last, an older one once the simulator's ticks went back since (a new bridge; or no
+        simulator), or the same tick again (on the trigger input at most every
+        ``DUPLICATE_GAP_S``: the simulator repeats its first tick until every robot answered).
+        Old ticks would otherwise overwrite a synchronised input's value of the tick it waits for
+        and reset a role as if the simulator had restarted; a flood of repeated ticks would force
+        steps."""
+        clock = self.clock
+        if tick < 0:
+            return True
+        if 0 <= clock.tick < tick - FUTURE_TICKS:
+            return False
+        newest = self._newest
+        last = newest.get(key)
+        if last is None or tick > last[0]:  # the usual case: the next tick
+            newest[key] = (tick, now, clock.restarts)
+            return True
+        if tick < last[0]:
+            restarted = clock.tick < 0 or clock.restarts > last[2]
+            if restarted:
+                newest[key] = (tick, now, clock.restarts)
+            return restarted
+        if not trigger or now - last[1] >= DUPLICATE_GAP_S:
+            newest[key] = (tick, now, clock.restarts)
+            return True
+        return False
+
+
+class Reader(Protocol):
+    """What a shared input counts in each node that reads it."""
+
+    inputs: int
+    refused: int
+
+
+class SharedInputs:
+    """The synchronised inputs of one process's nodes, one per (key, type, publishers, lag)."""
+
+    def __init__(self, bus: Bus, clock: SimClock, received: set) -> None:
+        self.bus, self.clock, self.received = bus, clock, received
+        self._inputs: dict[tuple, tuple[Synchronised, list[Reader]]] = {}
+
+    def channel(self, spec: Input, reader: Reader, decoder: Decoder) -> Synchronised:
+        """The history of ``spec`` that ``reader`` reads, taken in for every reader of it;
+        ``decoder`` checks what comes from another session (the first reader's)."""
+        shared = (spec.key, spec.type, tuple(spec.publishers), spec.lag)
+        if shared not in self._inputs:
+            channel = Synchronised(spec.publishers or (spec.key,), spec.lag)
+            self._inputs[shared] = (channel, [])
+            self.bus.subscribe(spec.key, spec.type, self._receiver(*self._inputs[shared]), decoder)
+        channel, readers = self._inputs[shared]
+        readers.append(reader)
+        return channel
+
+    def _receiver(self, channel: Synchronised, readers: list[Reader]):
+        admits, push, received = Freshness(self.clock).admits, channel.push, self.received
+
+        def receive(key: str, msg: Message, now: float) -> None:
+            if not admits(key, msg.tick, now, False):
+                for reader in readers:
+                    reader.refused += 1
+                return
+            for reader in readers:
+                reader.inputs += 1
+            push(key, msg)
+            received.update(readers)
+
+        return receive

@@ -51,8 +51,8 @@ class _Node:
         self.inputs = self.outputs = self.steps = self.sync_timeouts = self.refused = 0
         # A synchronised input other than the trigger is read, not consumed: shared with the
         # process's other readers of it (cross.node_inputs).
-        self.channels = {name: shared.channel(spec, self, self.decoder)
-                         if spec.kind == "sync" and name != self._trigger_input else _channel(spec)
+        own = {name for name, spec in specs.items() if spec.kind != "sync" or name == self._trigger_input}
+        self.channels = {name: _channel(spec) if name in own else shared.channel(spec, self, self.decoder)
                          for name, spec in specs.items()}
         self._synchronised = [(name, c) for name, c in self.channels.items() if isinstance(c, Synchronised)]
         several = {name for name, spec in specs.items() if spec.kind == "sync" and spec.publishers}
@@ -73,7 +73,7 @@ class _Node:
         self._trial_tick = -1  # the last tick stepped, to see ticks going back
         self._stepped: tuple[int, msgspec.Struct] | None = None  # the last tick stepped, its outputs
         for name, spec in specs.items():
-            if not (spec.kind == "sync" and name != self._trigger_input):
+            if name in own:
                 bus.subscribe(spec.key, spec.type, self._receiver(name), self.decoder)
         self.token = None if bus.session is None else \
             bus.session.liveliness().declare_token(keys.liveliness_key(ctx.team, ctx.robot, role.name))

@@ -6,7 +6,7 @@ same trials ``0 .. trials-1`` of the same seed in every cell, so the strategies 
 perturbed starts and the same sensor noise draws (paired). A cell's missing trials run in one
 ``cross launch`` of the compose file (lockstep, or ``--single-process``), whose forwarded bridge
 result lines are read from the manager's stdout. Meanwhile the runner's own zenoh session hears
-every intent and the referee (:mod:`experiment.retrievals`), so each trial's record
+every robot's retrievals and the referee (:mod:`experiment.retrievals`), so each trial's record
 carries the retrievals made in it, timed inside the running decision processes.
 
 Each record is appended to ``OUT/trials.jsonl`` (fsynced) as its trial ends; a rerun skips the

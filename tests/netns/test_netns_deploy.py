@@ -121,6 +121,14 @@ def test_a_wheel_from_a_fresh_clone_runs_robots_that_join_a_match_and_doctor_fol
         done = doctor("blue/1", "blue/2")
         return done if done.returncode == 0 and all(live(done).get(f"blue/{r}") == roles for r in ROBOTS) else None
 
+    def all_running() -> subprocess.CompletedProcess | None:
+        # a process counts as running once its manager heard its first heartbeat, which can come
+        # after its liveliness token has reached the laptop
+        done = all_live()
+        every = {"manager blue-1: 6 of 6 processes running", "manager blue-2: 6 of 6 processes running",
+                 "manager sim-host: 1 of 1 processes running"}
+        return done if done is not None and every <= set(done.stdout.splitlines()) else None
+
     def robot_missing(robot: int) -> subprocess.CompletedProcess | None:
         done = doctor("blue/1", "blue/2")
         return done if any(p.startswith(f"problem: blue/{robot} is not live") for p in problems(done)) else None
@@ -134,12 +142,10 @@ def test_a_wheel_from_a_fresh_clone_runs_robots_that_join_a_match_and_doctor_fol
         assert wait_for(lambda: net.can_connect(LAPTOP, net.address("sim"), PORT), 60, 0.2), "the team hub never listened"
         managers = {robot: start_robot(robot) for robot in ROBOTS}
 
-        # every robot and role live, seen from the laptop
-        done = wait_for(all_live, 150, 0.5)
-        assert done is not None, f"never all live: {doctor('blue/1', 'blue/2').stdout}"
+        # every robot and role live, and every process running, seen from the laptop
+        done = wait_for(all_running, 150, 0.5)
+        assert done is not None, f"never all live and running: {doctor('blue/1', 'blue/2').stdout}"
         assert problems(done) == [] and "live: sim/bridge" in done.stdout.splitlines()
-        assert {"manager blue-1: 6 of 6 processes running", "manager blue-2: 6 of 6 processes running",
-                "manager sim-host: 1 of 1 processes running"} <= set(done.stdout.splitlines()), done.stdout
 
         # cross status from the laptop: every process of each robot runs, from the new environment
         def status(manager: str) -> dict:

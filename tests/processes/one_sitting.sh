@@ -7,7 +7,9 @@
 #
 # Each CLONE is a checkout (e.g. `git clone . /tmp/base && git -C /tmp/base checkout ca04711`);
 # trees from before the experiment package (ca04711) run `python -m sim_bridge.experiment` and
-# `python -m processes bench`. Every clone's sources are compiled first, as `make` does.
+# `python -m processes bench` (whose CPU sample period of 0.5 s gives a single-process trial on a
+# fast machine too few samples: set `_CPU_SAMPLE_S = 0.05` in its processes/bench.py first).
+# Every clone's sources are compiled first, as `make` does.
 set -u
 OUT=$1; shift
 ROUNDS=${ROUNDS:-3}

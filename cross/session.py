@@ -42,6 +42,11 @@ def zenoh_config(cfg: SessionConfig) -> zenoh.Config:
     conf.insert_json5("transport/link/tx/lease", json.dumps(round(cfg.lease_s * 1000)))
     conf.insert_json5("transport/link/tx/keep_alive", json.dumps(_KEEP_ALIVES_PER_LEASE))
     conf.insert_json5("connect/retry", json.dumps(_CONNECT_RETRY))
+    if cfg.mode == "router" and not cfg.connect and not cfg.multicast_scouting:
+        # zenoh holds a router's open for its scouting delay (500 ms by default), the time to
+        # reach the nodes it connects to and their declarations: a hub that connects to nothing
+        # and scouts for nothing has nothing to wait for.
+        conf.insert_json5("scouting/delay", "0")
     if cfg.metadata:
         conf.insert_json5("metadata", json.dumps(cfg.metadata))
     auth: dict[str, str] = {}

@@ -156,8 +156,8 @@ def launch_sets(plan: Plan, cell: Cell, trials: range, record_dir: Path | None) 
              for group, values in team_params_of(params).items() for key, value in values.items()]
     if cell.situations is not None:
         sets.append(f"blue.strategy_params.situations={json.dumps(str(cell.situations))}")
-    if record_dir is not None:
-        sets.append(f"sim.record_dir={json.dumps(str(record_dir))}")
+    if record_dir is not None:  # the launch's first trial only
+        sets += [f"sim.record_dir={json.dumps(str(record_dir))}", "sim.record_trials=1"]
     return sets
 
 
@@ -246,16 +246,13 @@ class Runner:
             listeners.put((session, endpoint))
 
     def _launches(self, cell: Cell) -> Iterator[tuple[range, Path | None]]:
-        """The cell's launches; a scenario's first cell records its first trial alone, for the
-        replay picture."""
-        first_of_scenario = next(c for c in self.grid if c.scenario == cell.scenario) == cell
+        """The cell's launches; a scenario's first cell records the first trial it plays, for the
+        replay picture (in the same launch: a launch of its own would pay a start-up for it)."""
+        record = (next(c for c in self.grid if c.scenario == cell.scenario) == cell
+                  and not any((self.plan.out / "recordings").glob(f"truth-{cell.scenario}-*")))
         for run in missing_runs(self.log, cell, self.plan):
-            if first_of_scenario and not any((self.plan.out / "recordings").glob(f"truth-{cell.scenario}-*")):
-                yield range(run.start, run.start + 1), self.plan.out / "recordings"
-                run = range(run.start + 1, run.stop)
-                first_of_scenario = False
-            if len(run):
-                yield run, None
+            yield run, self.plan.out / "recordings" if record else None
+            record = False
 
     def _launch(self, session, endpoint: str, cell: Cell, trials: range, record_dir: Path | None) -> None:
         """One launch of ``trials`` of ``cell``, linked to the runner's ``session`` (listening at

@@ -113,7 +113,8 @@ class TrialRunner:
 
     def _recorder(self, number: int) -> TruthRecorder | contextlib.nullcontext[None]:
         options = self.options
-        if options.record_dir is None:
+        recorded = options.settings.record_trials
+        if options.record_dir is None or (recorded is not None and number >= options.settings.first_trial + recorded):
             return contextlib.nullcontext(None)
         path = recording_path(options.record_dir, options.scenario.name, options.settings.seed, number)
         return TruthRecorder(path, Header(scenario=options.scenario.name, seed=options.settings.seed, trial=number,

@@ -117,10 +117,10 @@ def test_the_default_scenes_are_every_packaged_one_training_first():
 
 @pytest.fixture
 def full_disk(tmp_path):
-    """A 48 kB file system that the experiment fills (root only; elsewhere the test skips)."""
+    """A 24 kB file system that the experiment fills (root only; elsewhere the test skips)."""
     mount = tmp_path / "full"
     mount.mkdir()
-    made = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=48k", "tmpfs", str(mount)], capture_output=True)
+    made = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=24k", "tmpfs", str(mount)], capture_output=True)
     if made.returncode != 0:
         pytest.skip(f"cannot mount a small tmpfs here: {made.stderr.decode().strip()}")
     yield mount
@@ -129,6 +129,11 @@ def full_disk(tmp_path):
 
 def test_a_full_disk_ends_the_run_with_one_line_and_keeps_what_was_written(full_disk, tmp_path):
     out = full_disk / "out"
+    # The scenario's recording is there already, so the launch records nothing (a recording
+    # alone would fill the disk before any trial): it fills up with the launch's logs and the
+    # trial log.
+    (out / "recordings").mkdir(parents=True)
+    (out / "recordings" / "truth-midfield-s1-t0.jsonl").write_text("")
     done = run("--trials", "3", "--scenarios", "midfield", "--strategies", "reactive", "--single-process",
                "--no-plots", "--out", str(out))
     assert done.returncode == 1, done.stderr

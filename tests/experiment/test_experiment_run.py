@@ -100,6 +100,8 @@ def test_killed_experiment_resumes_without_losing_or_repeating_a_trial(tmp_path)
     assert "| midfield | qcbr | 1 | 56 | single | 2 |" in (out / "report.md").read_text()
     assert "Results per scenario and strategy" in stdout
     assert (out / "replay-midfield-s1-t0.png").stat().st_size > 0
+    # the first cell's launch recorded its first trial, and none of the others it played
+    assert [p.name for p in (out / "recordings").iterdir()] == ["truth-midfield-s1-t0.jsonl"]
     assert (out / "goal_rates.png").stat().st_size > 0
 
 

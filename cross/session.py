@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -26,6 +27,8 @@ _KEEP_ALIVES_PER_LEASE = 4
 # A lost link is retried every quarter second at first, and at least every half second: a robot
 # whose radio comes back must rejoin within a second or so (zenoh's default backs off to 4 s).
 _CONNECT_RETRY = {"period_init_ms": 250, "period_max_ms": 500, "period_increase_factor": 2}
+_SCOUTING_DELAY_S = 0.5  # zenoh's default scouting/delay: the longest a router's open waits for its links
+_LINK_POLL_S = 0.002
 _log_initialised = False
 
 
@@ -42,10 +45,10 @@ def zenoh_config(cfg: SessionConfig) -> zenoh.Config:
     conf.insert_json5("transport/link/tx/lease", json.dumps(round(cfg.lease_s * 1000)))
     conf.insert_json5("transport/link/tx/keep_alive", json.dumps(_KEEP_ALIVES_PER_LEASE))
     conf.insert_json5("connect/retry", json.dumps(_CONNECT_RETRY))
-    if cfg.mode == "router" and not cfg.connect and not cfg.multicast_scouting:
+    if cfg.mode == "router" and not cfg.multicast_scouting:
         # zenoh holds a router's open for its scouting delay (500 ms by default), the time to
-        # reach the nodes it connects to and their declarations: a hub that connects to nothing
-        # and scouts for nothing has nothing to wait for.
+        # reach the nodes it connects to: open_session waits for those links itself instead,
+        # and a hub that connects to nothing has nothing to wait for.
         conf.insert_json5("scouting/delay", "0")
     if cfg.metadata:
         conf.insert_json5("metadata", json.dumps(cfg.metadata))
@@ -106,4 +109,23 @@ def open_session(cfg: SessionConfig) -> Iterator[zenoh.Session]:
         gates.close()
         raise
     with session, gates.following(session):
+        if cfg.mode == "router" and cfg.connect and not cfg.multicast_scouting:
+            _await_links(session, len(cfg.connect))
         yield session
+
+
+def _await_links(session: zenoh.Session, wanted: int) -> None:
+    """Until ``session`` is linked to ``wanted`` nodes, all of them peers, or zenoh's own
+    scouting delay passed (a node that is not up yet is linked later, by the connect retries).
+
+    A peer's declarations (its subscribers, its tokens) reach this router within milliseconds
+    of the link; another router's take about 100 ms more (measured on loopback), and a manager's
+    check of the other side needs them: linked to a router, the whole delay is kept."""
+    deadline = time.monotonic() + _SCOUTING_DELAY_S
+    while time.monotonic() < deadline:
+        routers, peers = list(session.info.routers_zid()), list(session.info.peers_zid())
+        if len(routers) + len(peers) >= wanted:
+            if routers:
+                time.sleep(max(0.0, deadline - time.monotonic()))
+            return
+        time.sleep(_LINK_POLL_S)

@@ -143,9 +143,10 @@ class TrialRunner:
                 republish_at = now + _STARTUP_REPUBLISH_S
             self.bridge.receive_until(min(deadline, republish_at))
         # heads of the first tick may come over other links than the commands: let them arrive
-        # so that the first step sees the same heads in every run
+        # (every robot's, or for a grace period when one sends none) so that the first step sees
+        # the same heads in every run
         grace_until = time.monotonic() + _STARTUP_REPUBLISH_S
-        while not self.shutdown and time.monotonic() < grace_until:
+        while not self.shutdown and time.monotonic() < grace_until and not commands.every_head(obs.tick):
             self.bridge.receive_until(grace_until)
         _log.info("start-up: every robot answered")
 

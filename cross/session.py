@@ -29,6 +29,7 @@ _KEEP_ALIVES_PER_LEASE = 4
 _CONNECT_RETRY = {"period_init_ms": 250, "period_max_ms": 500, "period_increase_factor": 2}
 _SCOUTING_DELAY_S = 0.5  # zenoh's default scouting/delay: the longest a router's open waits for its links
 _LINK_POLL_S = 0.002
+_PEER_SETTLE_S = 0.05  # after the links to peers are up, for their declarations (see _await_links)
 _log_initialised = False
 
 
@@ -115,17 +116,19 @@ def open_session(cfg: SessionConfig) -> Iterator[zenoh.Session]:
 
 
 def _await_links(session: zenoh.Session, wanted: int) -> None:
-    """Until ``session`` is linked to ``wanted`` nodes, all of them peers, or zenoh's own
-    scouting delay passed (a node that is not up yet is linked later, by the connect retries).
+    """Until ``session`` is linked to ``wanted`` nodes and has their declarations, or zenoh's
+    own scouting delay passed (a node that is not up yet is linked later, by the connect retries).
 
-    A peer's declarations (its subscribers, its tokens) reach this router within milliseconds
-    of the link; another router's take about 100 ms more (measured on loopback), and a manager's
-    check of the other side needs them: linked to a router, the whole delay is kept."""
+    zenoh tells when a link is up but not when the other side's declarations (its subscribers,
+    its tokens) are in. A peer's came 1-3 ms after the link on loopback: linked to peers only,
+    this waits ``_PEER_SETTLE_S`` more. Another router's came about 100 ms after it, and a
+    manager's check for a second manager on its hub needs them: linked to a router, the whole
+    delay is kept."""
     deadline = time.monotonic() + _SCOUTING_DELAY_S
     while time.monotonic() < deadline:
         routers, peers = list(session.info.routers_zid()), list(session.info.peers_zid())
         if len(routers) + len(peers) >= wanted:
-            if routers:
-                time.sleep(max(0.0, deadline - time.monotonic()))
+            settled = deadline if routers else min(deadline, time.monotonic() + _PEER_SETTLE_S)
+            time.sleep(max(0.0, settled - time.monotonic()))
             return
         time.sleep(_LINK_POLL_S)

@@ -51,3 +51,32 @@ def test_unusable_endpoint_is_a_config_error():
     with pytest.raises(ConfigError, match="zenoh session"):
         with open_session(SessionConfig(listen=["tcp/127.0.0.1:notaport"], connect=[])):
             pass
+
+
+def test_a_hub_opens_linked_to_what_it_connects_to_and_knows_its_subscribers_and_tokens():
+    """A router's open returns once it is linked (cross.session waits for its links instead of
+    zenoh's scouting delay): one put made at once reaches a peer's subscriber, and a liveliness
+    query made at once sees another router's tokens."""
+    import queue
+    import time
+
+    from cross.config import free_port
+
+    peer_at, router_at = f"tcp/127.0.0.1:{free_port()}", f"tcp/127.0.0.1:{free_port()}"
+    heard: "queue.SimpleQueue[str]" = queue.SimpleQueue()
+    with open_session(SessionConfig(mode="peer", listen=[peer_at], connect=[])) as peer, \
+            open_session(SessionConfig(mode="router", listen=[router_at], connect=[])) as router:
+        subscriber = peer.declare_subscriber("probe/**", lambda sample: heard.put(str(sample.key_expr)))
+        token = router.liveliness().declare_token("probe/token")
+        for _ in range(3):
+            with open_session(SessionConfig(mode="router", listen=[f"tcp/127.0.0.1:{free_port()}"],
+                                            connect=[peer_at])) as hub:
+                hub.put("probe/once", b"1")  # one put, no retry: it must not be lost
+                assert heard.get(timeout=5.0) == "probe/once"
+            with open_session(SessionConfig(mode="router", listen=[f"tcp/127.0.0.1:{free_port()}"],
+                                            connect=[router_at])) as hub:
+                replies = hub.liveliness().get("probe/*", timeout=2.0)
+                assert [str(r.ok.key_expr) for r in replies if r.ok is not None] == ["probe/token"]
+        token.undeclare()
+        subscriber.undeclare()
+        time.sleep(0)  # the sessions close on leaving the block

@@ -51,10 +51,6 @@ class Commands:
             if r not in self.latest or self.latest[r].tick < tick or (r in self.heads and self.heads[r].tick < tick)
         ]
 
-    def every_head(self, tick: int) -> bool:
-        """Whether every robot's newest head is of ``tick`` or later."""
-        return all(r in self.heads and self.heads[r].tick >= tick for r in self.robots)
-
     def take(self) -> dict[str, Command]:
         """The commands to step with: each robot's newest, without its kick if already used."""
         taken = {}

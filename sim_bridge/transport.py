@@ -59,6 +59,12 @@ class Bridge:
         self._inputs = self._ticks = 0
 
     @property
+    def hosts_roles(self) -> bool:
+        """Whether the robots' roles run in this process (a single-process launch hosts all of
+        them, any other none)."""
+        return bool(self.loop.nodes)
+
+    @property
     def decoder(self):
         """The decoder of everything the bridge takes in (its errors are the heartbeat's)."""
         return self._decoder

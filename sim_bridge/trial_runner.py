@@ -142,11 +142,13 @@ class TrialRunner:
                 self.bridge.publish(obs, number)
                 republish_at = now + _STARTUP_REPUBLISH_S
             self.bridge.receive_until(min(deadline, republish_at))
-        # heads of the first tick may come over other links than the commands: let them arrive
-        # (every robot's, or for a grace period when one sends none) so that the first step sees
-        # the same heads in every run
-        grace_until = time.monotonic() + _STARTUP_REPUBLISH_S
-        while not self.shutdown and time.monotonic() < grace_until and not commands.every_head(obs.tick):
+        # Over zenoh, heads of the first tick may come over other links than the commands, and
+        # the last re-publication still ripples through branches off the commands' path (a
+        # teammate's team state, which its mate's decision waits for on the next tick): let them
+        # arrive, so that the first step sees the same heads in every run. Hosted roles hand
+        # over through one queue in the order they publish: all of that is in already.
+        grace_until = time.monotonic() + (0.0 if self.bridge.hosts_roles else _STARTUP_REPUBLISH_S)
+        while not self.shutdown and time.monotonic() < grace_until:
             self.bridge.receive_until(grace_until)
         _log.info("start-up: every robot answered")
 

@@ -217,10 +217,6 @@ def test_a_commands_kick_is_used_once_and_older_messages_do_not_replace_newer():
     commands.put_command("blue/1", Command(tick=6))
     commands.put_command("red/1", Command(tick=6))
     assert commands.missing(6) == ["blue/1"]
-    # start-up's grace for the first tick's heads ends once every robot sent one
-    assert commands.every_head(5) is False  # red/1 sent none
-    commands.put_head("red/1", Head(tick=6, pan_rad=0.0))
-    assert commands.every_head(5) is True and commands.every_head(6) is False
 
 
 def test_a_command_or_head_for_a_tick_not_yet_published_is_refused_and_cannot_pin_a_robot():

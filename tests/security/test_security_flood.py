@@ -21,6 +21,7 @@ ROOT = Path(__file__).resolve().parents[2]
 MATCH = ROOT / "compose" / "match.toml"
 CAMERA = "cross/sim/blue/1/camera"
 FLOOD, FLOOD_S = 20_000, 10.0
+WATCH_PAUSE_S = 0.5
 
 
 def _launch(port: int, folder: Path) -> subprocess.Popen:
@@ -90,6 +91,10 @@ def test_a_flood_of_replayed_camera_messages_changes_no_trial_kills_nothing_and_
         while flooding.is_set():
             count = _vision_refusals(port)
             refused.append((time.monotonic(), count))
+            # each count is a new process (`cross status`, 0.19 CPU-s every 0.6 s): back to back
+            # they keep a third of a core busy, load of the test's own on a 2-core machine where
+            # a flooded launch once missed a tick's deadline
+            time.sleep(WATCH_PAUSE_S)
 
     _hub_up(port)
     watcher = threading.Thread(target=watch, daemon=True)

@@ -1,9 +1,10 @@
-import json
 import argparse
+import json
+import queue
 
 import pytest
 
-from cross.config import HUB, ConfigError, SessionConfig, add_session_flags, from_env, session_config, to_env
+from cross.config import HUB, ConfigError, SessionConfig, add_session_flags, free_port, from_env, session_config, to_env
 from cross.session import open_session, zenoh_config
 
 
@@ -54,14 +55,9 @@ def test_unusable_endpoint_is_a_config_error():
 
 
 def test_a_hub_opens_linked_to_what_it_connects_to_and_knows_its_subscribers_and_tokens():
-    """A router's open returns once it is linked (cross.session waits for its links instead of
-    zenoh's scouting delay): one put made at once reaches a peer's subscriber, and a liveliness
-    query made at once sees another router's tokens."""
-    import queue
-    import time
-
-    from cross.config import free_port
-
+    """A router's open returns once it is linked and has the other side's declarations
+    (cross.session waits for them instead of zenoh's scouting delay): one put made at once
+    reaches a peer's subscriber, and a liveliness query made at once sees another router's token."""
     peer_at, router_at = f"tcp/127.0.0.1:{free_port()}", f"tcp/127.0.0.1:{free_port()}"
     heard: "queue.SimpleQueue[str]" = queue.SimpleQueue()
     with open_session(SessionConfig(mode="peer", listen=[peer_at], connect=[])) as peer, \
@@ -79,4 +75,3 @@ def test_a_hub_opens_linked_to_what_it_connects_to_and_knows_its_subscribers_and
                 assert [str(r.ok.key_expr) for r in replies if r.ok is not None] == ["probe/token"]
         token.undeclare()
         subscriber.undeclare()
-        time.sleep(0)  # the sessions close on leaving the block

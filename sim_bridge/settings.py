@@ -54,7 +54,7 @@ class Settings(msgspec.Struct, kw_only=True):
                                              description="longest wait for every robot's first command")] = 60.0
     record_dir: Annotated[str | None, Meta(description="record each trial's truth stream into this folder")] = None
     record_trials: Annotated[Annotated[int, Meta(ge=1)] | None, Meta(description=(
-        "with record_dir: record only the first this many trials from first_trial (default: every trial)"))] = None
+        "with record_dir: record only this many trials, from first_trial on (none: every trial)"))] = None
     tags: Annotated[dict[str, str], Meta(description="copied into every result line, e.g. strategy=qcbr; repeatable",
                                          extra={"flag": "--tag", "metavar": "KEY=VALUE"})] = {}
 

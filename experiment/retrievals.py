@@ -2,8 +2,9 @@
 
 The runner's own session subscribes to every robot's retrievals (``decision/retrieval``, a
 :class:`~cross.messages.Retrieved` on the ticks that make one, not every intent of every tick)
-and to the referee. A retrieval is identified by (team, robot, tick). The referee says which trial is playing from which tick on
-(ticks count on across the trials of a launch), which places every retrieval in its trial.
+and to the referee. A retrieval is identified by (team, robot, tick). The referee says which
+trial is playing from which tick on (ticks count on across the trials of a launch), which places
+every retrieval in its trial.
 
 With ``capture``, the ledger also hears the simulator's truth and keeps, for each adopted
 retrieval of a case (a moment of decision), the scene as it really was at that tick

@@ -147,9 +147,10 @@ class TrialRunner:
         # teammate's team state, which its mate's decision waits for on the next tick): let them
         # arrive, so that the first step sees the same heads in every run. Hosted roles hand
         # over through one queue in the order they publish: all of that is in already.
-        grace_until = time.monotonic() + (0.0 if self.bridge.hosts_roles else _STARTUP_REPUBLISH_S)
-        while not self.shutdown and time.monotonic() < grace_until:
-            self.bridge.receive_until(grace_until)
+        if not self.bridge.hosts_roles:
+            grace_until = time.monotonic() + _STARTUP_REPUBLISH_S
+            while not self.shutdown and time.monotonic() < grace_until:
+                self.bridge.receive_until(grace_until)
         _log.info("start-up: every robot answered")
 
     def _await_commands(self, tick: int) -> int:

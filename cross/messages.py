@@ -285,9 +285,11 @@ class Intent(Message):
 class Retrieved(Message):
     """``cross/<team>/<robot>/decision/retrieval``: the retrieval of the intent of the same tick,
     published only on the ticks that make one: an observer of the decisions (the experiment's
-    ledger) hears them without every intent of every tick."""
+    ledger) hears them without every intent of every tick. ``trial`` is the trial the referee of
+    that tick named, which places the retrieval in its trial without the referee of every tick."""
 
     record: RetrievalRecord
+    trial: int = 0
 
 
 class Motion(Message):

@@ -241,7 +241,10 @@ def make_role(ctx: RoleContext) -> Role:
         # Nothing is sent on a trial's last tick: the next trial starts without what came before.
         ending = inputs.referee is not None and inputs.referee.state == "finished"
         share = None if decision.learner is None or ending else decision.learner.take_share()
-        return DecisionOutputs(chosen, share, None if chosen.retrieval is None else Retrieved(record=chosen.retrieval))
+        if chosen.retrieval is None:
+            return DecisionOutputs(chosen, share)
+        trial = 0 if inputs.referee is None else inputs.referee.trial  # none: play without a referee
+        return DecisionOutputs(chosen, share, Retrieved(record=chosen.retrieval, trial=trial))
 
     inputs = {"pose": Input(mine("localization", "pose"), Pose),
               "percepts": same_tick(mine("vision", "percepts"), Percepts),

@@ -1,4 +1,4 @@
-"""Retrievals heard over real zenoh sessions and placed in their trials by the referee's ticks."""
+"""Retrievals heard over real zenoh sessions and placed in the trials they carry."""
 
 import time
 
@@ -10,8 +10,8 @@ from cross.session import open_session
 from experiment.retrievals import RetrievalLedger
 
 
-def retrieved(tick, time_us, case="c"):
-    return Retrieved(tick=tick, record=RetrievalRecord(case=case, time_us=time_us))
+def retrieved(tick, trial, time_us, case="c"):
+    return Retrieved(tick=tick, trial=trial, record=RetrievalRecord(case=case, time_us=time_us))
 
 
 def test_retrievals_land_in_their_trial_once_each():
@@ -25,14 +25,13 @@ def test_retrievals_land_in_their_trial_once_each():
         def put(key, msg):
             robot.put(key, encode(msg), encoding=encoding_of(type(msg)))
 
-        put(SIM_REFEREE, Referee(tick=10, state="playing", trial=4))
-        put(SIM_REFEREE, Referee(tick=11, state="playing", trial=4))  # every tick says so
-        put("cross/blue/1/decision/retrieval", retrieved(12, 150.0, "first"))
-        put("cross/blue/1/decision/retrieval", retrieved(12, 150.0, "first"))  # republished
-        put("cross/blue/1/decision/retrieval", retrieved(14, 0.0, "reactive"))  # nothing retrieved
-        put("cross/blue/2/decision/retrieval", retrieved(12, 90.0, "other robot"))
-        put(SIM_REFEREE, Referee(tick=40, state="playing", trial=5))
-        put("cross/blue/1/decision/retrieval", retrieved(41, 70.0, "second trial"))
+        put(SIM_REFEREE, Referee(tick=10, state="playing", trial=4))  # not heard: the retrievals say their trial
+        put("cross/blue/1/decision/retrieval", retrieved(12, 4, 150.0, "first"))
+        put("cross/blue/1/decision/retrieval", retrieved(12, 4, 150.0, "first"))  # republished
+        put("cross/blue/1/decision/retrieval", retrieved(14, 4, 0.0, "reactive"))  # nothing retrieved
+        put("cross/blue/2/decision/retrieval", retrieved(12, 4, 90.0, "other robot"))
+        put("cross/blue/2/decision/retrieval", retrieved(40, 5, 0.0, "none in the second trial"))
+        put("cross/blue/1/decision/retrieval", retrieved(41, 5, 70.0, "second trial"))
         robot.put("cross/blue/1/decision/retrieval", b"\x00not msgpack")
         for _ in range(50):
             time.sleep(0.1)
@@ -46,5 +45,5 @@ def test_retrievals_land_in_their_trial_once_each():
     assert [(r.case, r.time_us) for r in ledger.take(4)] == [("first", 150.0), ("other robot", 90.0)]
     assert ledger.take(4) == []  # taken once
     assert [r.case for r in ledger.take(5)] == ["second trial"]
-    assert ledger.trial_of(9) is None and ledger.trial_of(39) == 4 and ledger.trial_of(1000) == 5
-    assert ledger.decoder.total_errors == 1
+    assert ledger.has_started(5) and not ledger.has_started(6)
+    assert ledger.decoder.total_errors == 1  # the broken payload; the referee was not decoded at all

@@ -1,17 +1,19 @@
-"""Where a single-process experiment launch's CPU goes: per process, per thread, start-up against
-play, as CPU time read from ``/proc`` (not wall time: the machine is shared, and the CPU a
-process used is a far steadier figure than how long it took).
+"""Where an experiment launch's CPU goes: per process, per thread, start-up against play, as CPU
+time read from ``/proc`` (not wall time: the machine is shared, and the CPU a process used is a
+far steadier figure than how long it took).
 
-    nice -n 10 .venv/bin/python tests/processes/launch_cost.py --out /work/results/speed/x \\
-        [--trials 2] [--scenarios midfield] [--strategies qcbr] [--profile]
+    nice -n 10 .venv/bin/python tests/processes/launch_cost.py --out DIR \\
+        [--trials 2] [--scenarios midfield] [--strategies qcbr] [--multi-process] [--profile]
 
 runs ``python -m experiment --trials N --scenarios S --strategies Q --single-process --jobs 1
---seed 7 --no-plots --out OUT/run`` and prints one JSON object:
+--seed 7 --no-plots --out OUT/run`` (without ``--single-process`` with ``--multi-process``: every
+role a process of its own, counted by its role) and prints one JSON object:
 
 - ``sim_s``: the simulated seconds of its trials (the sum of ``t_outcome_s``);
 - ``cpu_s``: the CPU of the whole tree (``getrusage(RUSAGE_CHILDREN)``) and ``cpu_s_per_sim_s``;
-- ``processes``: each process's CPU by what it runs (``runner``, ``manager``, ``bridge``), and the
-  bridge's per thread (zenoh's runtime threads are named ``rx-*``, ``tx-*``, ``net-*``, ...);
+- ``processes``: each process's CPU by what it runs (``runner``, ``manager``, ``bridge``, or a
+  role: ``vision``, ...), and per thread (zenoh's runtime threads are named ``app-*``, ``rx-*``,
+  ``tx-*``, ``net-*``, ...; Python's, among them zenoh-python's callback threads, ``python``);
 - ``bridge_startup_cpu_s``: the bridge's CPU up to its first trial's first tick (imports, the
   session, the roles and the first world), and ``bridge_play_cpu_s`` what it used after.
 
@@ -75,7 +77,8 @@ def _kind(pid: int) -> str:
     for needle, kind in (("sim_bridge.bridge", "bridge"), ("cross.cli launch", "manager"), ("-m experiment", "runner")):
         if needle in text:
             return kind
-    return "other"
+    role = next((arg for arg in argv if arg.startswith(b"processes.")), None)
+    return "other" if role is None else role.decode().removeprefix("processes.")
 
 
 def _threads(pid: int) -> dict[int, tuple[str, float]]:
@@ -142,6 +145,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--trials", type=int, default=2)
     parser.add_argument("--scenarios", default="midfield")
     parser.add_argument("--strategies", default="qcbr")
+    parser.add_argument("--multi-process", action="store_true", help="every role a process of its own")
     parser.add_argument("--profile", action="store_true")
     parser.add_argument("--root", type=Path, default=ROOT, help="the tree to run (default: this one), e.g. a "
                         "`git archive` of another commit, to compare two trees in one sitting")
@@ -154,8 +158,8 @@ def main(argv: list[str] | None = None) -> int:
         env["PYTHONPATH"] = f"{HOOK}{os.pathsep}{root}"
         env["CROSS_PROFILE_DIR"] = str(args.out)
     command = [sys.executable, "-m", "experiment", "--trials", str(args.trials), "--scenarios", args.scenarios,
-               "--strategies", args.strategies, "--single-process", "--jobs", "1", "--seed", "7", "--no-plots",
-               "--out", str(run)]
+               "--strategies", args.strategies, *([] if args.multi_process else ["--single-process"]),
+               "--jobs", "1", "--seed", "7", "--no-plots", "--out", str(run)]
     proc = subprocess.Popen(command, cwd=root, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     ledger = Ledger()
     while proc.poll() is None:

@@ -230,10 +230,8 @@ def make_role(ctx: RoleContext) -> Role:
 
     mates = tuple(keys.data_key(ctx.team, r, "communication", "team") for r in wiring.team_robots if r != ctx.robot)
     team_key = keys.data_pattern(ctx.team, keys.ANY, "communication", "team")
-    if wiring.mode == "lockstep" and mates:
-        team = Input(team_key, TeamState, kind="sync", publishers=mates, lag=1, deadline_s=wiring.team_deadline_s)
-    else:
-        team = Input(team_key, TeamState, kind="fifo")
+    team = Input(team_key, TeamState, kind="sync", publishers=mates, lag=1, deadline_s=wiring.team_deadline_s) \
+        if wiring.mode == "lockstep" and mates else Input(team_key, TeamState, kind="fifo")
 
     def step(inputs: DecisionInputs) -> DecisionOutputs:
         chosen = decision.step(inputs.tick, inputs.percepts, inputs.pose, inputs.team, inputs.referee, inputs.imu,
@@ -241,10 +239,9 @@ def make_role(ctx: RoleContext) -> Role:
         # Nothing is sent on a trial's last tick: the next trial starts without what came before.
         ending = inputs.referee is not None and inputs.referee.state == "finished"
         share = None if decision.learner is None or ending else decision.learner.take_share()
-        if chosen.retrieval is None:
-            return DecisionOutputs(chosen, share)
-        trial = 0 if inputs.referee is None else inputs.referee.trial  # none: play without a referee
-        return DecisionOutputs(chosen, share, Retrieved(record=chosen.retrieval, trial=trial))
+        retrieved = None if chosen.retrieval is None else Retrieved(
+            record=chosen.retrieval, trial=0 if inputs.referee is None else inputs.referee.trial)
+        return DecisionOutputs(chosen, share, retrieved)
 
     inputs = {"pose": Input(mine("localization", "pose"), Pose),
               "percepts": same_tick(mine("vision", "percepts"), Percepts),

@@ -97,7 +97,11 @@ def one_way(way: str, messages: int) -> dict:
             pong.undeclare()
         cpu = json.loads(proc.stdout.readline())
     finally:
-        proc.wait(timeout=10)
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:  # an echo left waiting for pings that never came
+            proc.kill()
+            proc.wait()
     return {**cpu, "rtt_us": statistics.median(trips)}
 
 

@@ -49,6 +49,8 @@ class RetrievalLedger:
 
     inbox: "queue.SimpleQueue[tuple[str, bytes, str]]" = field(default_factory=queue.SimpleQueue)
     decoder: Decoder = field(default_factory=Decoder)
+    trials: range | None = None  # the trials the launch plays: a retrieval of another is refused
+    refused: int = 0  # retrievals that decoded but named a trial outside ``trials``
     _latest_trial: int = -1  # the latest trial any robot's retrieval (or note of none) was made in
     _made: dict[tuple[str, str], dict[int, tuple[int, Retrieval]]] = field(default_factory=dict)
     capture: bool = False
@@ -81,6 +83,9 @@ class RetrievalLedger:
                 continue
             retrieved = self.decoder.decode(key, payload, Retrieved, encoding)
             if retrieved is None:
+                continue
+            if self.trials is not None and retrieved.trial not in self.trials:
+                self.refused += 1
                 continue
             self._latest_trial = max(self._latest_trial, retrieved.trial)
             # A record of no time is a strategy's note that it had nothing to retrieve with

@@ -258,7 +258,7 @@ class Runner:
         """One launch of ``trials`` of ``cell``, linked to the runner's ``session`` (listening at
         ``endpoint``, so it hears the launch's retrievals from the first tick), its results
         written as their retrievals come in."""
-        ledger = RetrievalLedger(capture=self.plan.capture is not None)
+        ledger = RetrievalLedger(trials=trials, capture=self.plan.capture is not None)
         subscribers = ledger.subscribe(session)
         env = {**os.environ, "CROSS_MANAGER_PID": str(os.getpid()), "PYTHONUNBUFFERED": "1"}
         (self.plan.out / "runs").mkdir(parents=True, exist_ok=True)

@@ -16,7 +16,7 @@ def retrieved(tick, trial, time_us, case="c"):
 
 def test_retrievals_land_in_their_trial_once_each():
     endpoint = f"tcp/127.0.0.1:{free_port()}"
-    ledger = RetrievalLedger()
+    ledger = RetrievalLedger(trials=range(4, 6))
     with open_session(SessionConfig(listen=[endpoint], connect=[])) as runner, \
             open_session(SessionConfig(listen=[], connect=[endpoint])) as robot:
         subscribers = ledger.subscribe(runner)
@@ -32,6 +32,7 @@ def test_retrievals_land_in_their_trial_once_each():
         put("cross/blue/2/decision/retrieval", retrieved(12, 4, 90.0, "other robot"))
         put("cross/blue/2/decision/retrieval", retrieved(40, 5, 0.0, "none in the second trial"))
         put("cross/blue/1/decision/retrieval", retrieved(41, 5, 70.0, "second trial"))
+        put("cross/blue/1/decision/retrieval", retrieved(42, 999, 70.0, "no trial of this launch"))
         robot.put("cross/blue/1/decision/retrieval", b"\x00not msgpack")
         for _ in range(50):
             time.sleep(0.1)
@@ -45,5 +46,6 @@ def test_retrievals_land_in_their_trial_once_each():
     assert [(r.case, r.time_us) for r in ledger.take(4)] == [("first", 150.0), ("other robot", 90.0)]
     assert ledger.take(4) == []  # taken once
     assert [r.case for r in ledger.take(5)] == ["second trial"]
-    assert ledger.has_started(5) and not ledger.has_started(6)
+    assert ledger.has_started(5) and not ledger.has_started(6)  # trial 999 was refused, not believed
+    assert ledger.refused == 1
     assert ledger.decoder.total_errors == 1  # the broken payload; the referee was not decoded at all

@@ -41,7 +41,7 @@ run: compile
 # Two passes: everything in parallel on both cores, then the tests that time recoveries and clean-ups (the
 # manager's restarts and its trust in heartbeats, a killed experiment, the network namespaces, the fault suite, the view's browser latency) alone, so that the other tests'
 # load cannot make them miss their deadlines.
-SERIAL_TESTS := tests/cross/test_view_browser.py tests/cross/test_cross_manager.py tests/security/test_security_manager_forgery.py tests/security/test_security_flood.py tests/security/test_security_tls.py tests/experiment/test_experiment_run.py tests/experiment/test_learn_run.py tests/netns tests/faults
+SERIAL_TESTS := tests/cross/test_view_browser.py tests/cross/test_cross_manager.py tests/security/test_security_manager_forgery.py tests/security/test_security_flood.py tests/security/test_security_tls.py tests/experiment/test_experiment_run.py tests/experiment/test_learn_run.py tests/processes/test_paired_launches.py tests/netns tests/faults
 test: compile test-tools
 	$(PY) -m pytest -n 2 --dist loadgroup $(addprefix --ignore=,$(SERIAL_TESTS))
 	$(PY) -m pytest $(SERIAL_TESTS)

@@ -1,0 +1,81 @@
+"""Two trees' multi-process bench trials at the same time, round after round (docs/performance.md,
+"Where a multi-process tick goes"): ``experiment.bench.play(1, 0, False)``, the bench's 2 v 2
+trial with every role a process of its own, of each tree started together, each with its own
+``TMPDIR``, so that both see the host at the same moments. The figure to compare is each launch's
+CPU per simulated second within a round; two launches of 25 processes on two cores crowd each
+other, so the absolute figures are higher than a launch's alone.
+
+    .venv/bin/python tests/processes/paired_launches.py --rounds 4 NAME=CLONE NAME=CLONE
+
+Each CLONE is a checkout that has ``experiment/bench.py``. Prints one JSON line per round and
+then the summary: per tree its rounds' CPU-s per simulated second, real-time factors and
+camera-to-command p95, and the per-round ratios of the second tree's CPU to the first's.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+PYTHON = Path(__file__).resolve().parents[2] / ".venv" / "bin" / "python"
+PLAY = ("import json; from experiment.bench import play; figures = play(1, 0, False); "
+        "figures.pop('result'); print(json.dumps(figures))")
+
+
+def _tree(text: str) -> tuple[str, Path]:
+    name, sep, path = text.partition("=")
+    if not sep or not name or not (Path(path) / "experiment" / "bench.py").is_file():
+        raise argparse.ArgumentTypeError(f"expected NAME=CLONE with CLONE/experiment/bench.py, got {text!r}")
+    return name, Path(path).resolve()
+
+
+def _round(trees: list[tuple[str, Path]], scratch: Path) -> dict[str, dict]:
+    """One bench trial of every tree, started together; each tree's figures."""
+    running = []
+    for name, path in trees:
+        tmp = scratch / name
+        tmp.mkdir(exist_ok=True)
+        env = dict(os.environ, PYTHONPATH=str(path), TMPDIR=str(tmp))
+        running.append((name, subprocess.Popen([str(PYTHON), "-c", PLAY], cwd=path, env=env, text=True,
+                                               stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)))
+    figures = {}
+    for name, proc in running:
+        out, _ = proc.communicate()
+        lines = out.strip().splitlines()
+        if proc.returncode != 0 or not lines:
+            raise SystemExit(f"paired_launches: {name}'s bench trial failed (exit {proc.returncode})")
+        played = json.loads(lines[-1])
+        figures[name] = {"cpu_s_per_sim_s": played["cpu_s_per_sim_s"], "realtime_factor": played["realtime_factor"],
+                         "p95_ms": played["camera_to_command_ms"]["p95"]}
+    return figures
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--rounds", type=int, default=4, help="pairs of launches, one after the other (default 4)")
+    parser.add_argument("trees", nargs=2, type=_tree, metavar="NAME=CLONE")
+    args = parser.parse_args(argv)
+    if args.rounds < 1:
+        parser.error(f"--rounds: expected at least 1, got {args.rounds}")
+    (first, _), (second, _) = args.trees
+    rounds = []
+    with tempfile.TemporaryDirectory(prefix="paired-launches-") as scratch:
+        for index in range(args.rounds):
+            figures = _round(args.trees, Path(scratch))
+            rounds.append(figures)
+            print(json.dumps({"round": index, **figures}), flush=True)
+    ratios = [round(r[second]["cpu_s_per_sim_s"] / r[first]["cpu_s_per_sim_s"], 3) for r in rounds]
+    summary = {name: {figure: [r[name][figure] for r in rounds] for figure in rounds[0][name]} for name, _ in args.trees}
+    print(json.dumps({**summary, f"cpu_{second}_over_{first}": ratios,
+                      "median_ratio": round(statistics.median(ratios), 3)}))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

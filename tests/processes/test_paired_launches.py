@@ -1,0 +1,48 @@
+"""`tests/processes/paired_launches.py` and the referee-on-change measurement of
+docs/performance.md: the script plays real multi-process launches of two trees at once and
+prints their figures; bad trees are refused before anything starts; the measurement's patch still
+applies to this tree, so the figure stays reproducible."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+HERE = Path(__file__).parent
+REPO = HERE.parents[1]
+SCRIPT = HERE / "paired_launches.py"
+
+
+def test_one_round_plays_both_trees_at_once_and_prints_their_ratio() -> None:
+    done = subprocess.run([sys.executable, str(SCRIPT), "--rounds", "1", f"a={REPO}", f"b={REPO}"],
+                          capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
+    first_round, summary = (json.loads(line) for line in done.stdout.splitlines()[-2:])
+    for name in ("a", "b"):
+        figures = first_round[name]
+        assert figures["cpu_s_per_sim_s"] > 0 and figures["realtime_factor"] > 0 and figures["p95_ms"] > 0
+        assert summary[name]["cpu_s_per_sim_s"] == [figures["cpu_s_per_sim_s"]]
+    ratio = first_round["b"]["cpu_s_per_sim_s"] / first_round["a"]["cpu_s_per_sim_s"]
+    assert summary["cpu_b_over_a"] == [round(ratio, 3)]
+
+
+@pytest.mark.parametrize("argv, named", [
+    (["a=/nonexistent", f"b={REPO}"], "a=/nonexistent"),
+    ([f"{REPO}", f"b={REPO}"], str(REPO)),
+    (["--rounds", "0", f"a={REPO}", f"b={REPO}"], "--rounds"),
+])
+def test_bad_trees_and_counts_are_refused_before_anything_starts(argv: list[str], named: str) -> None:
+    done = subprocess.run([sys.executable, str(SCRIPT), *argv], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2 and named in done.stderr and done.stdout == ""
+
+
+@pytest.mark.skipif(shutil.which("git") is None or not (REPO / ".git").exists(), reason="needs the git checkout")
+def test_the_referee_on_change_patch_applies_to_this_tree() -> None:
+    done = subprocess.run(["git", "apply", "--check", str(HERE / "referee_on_change.patch")], cwd=REPO,
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr

@@ -28,6 +28,7 @@ from typing import Literal
 
 import zenoh
 
+from cross import keys
 from cross.codec import Decoder, encode, encoding_of
 from cross.messages import Message
 
@@ -136,6 +137,24 @@ class Bus:
         publisher.local = [s for s in self._subscriptions if s.matches(key)]
         self._publishers.append(publisher)
         return publisher
+
+    def joined(self) -> Callable[[], bool]:
+        """A check of whether another role declared its liveliness token since the check before: a
+        role declares it once it listens (:mod:`cross.node`), so one that just started, or came
+        back from a partition, has missed what was published before. Polled on the caller's
+        thread; always False without a session."""
+        if self.session is None:
+            return lambda: False
+        tokens = self.session.liveliness().declare_subscriber(keys.ROLE_LIVELINESS, zenoh.handlers.RingChannel(256))
+        self._zenoh_subscribers.append(tokens)
+
+        def check() -> bool:
+            joined = False
+            while (sample := tokens.try_recv()) is not None:
+                joined |= sample.kind == zenoh.SampleKind.PUT
+            return joined
+
+        return check
 
     def wake(self) -> None:
         """End the current wait now (reentrant: a signal handler may call it)."""

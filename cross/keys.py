@@ -31,6 +31,8 @@ HEARTBEATS = "cross/*/*/*/heartbeat"
 """Every node's heartbeat (one key expression for supervisors and viewers)."""
 LIVELINESS = "@cross/lv/**"
 """Every liveliness token of the system."""
+ROLE_LIVELINESS = "@cross/lv/*/*/*"
+"""Every role's liveliness token (:func:`liveliness_key`)."""
 ANY = "*"
 """The wildcard chunk of the ``*_pattern`` functions: any one chunk."""
 
@@ -96,6 +98,12 @@ def heartbeat_key(team: str, robot: int | str, role: str) -> str:
 def sim_key(team: str, robot: int | str, sensor: str) -> str:
     """``cross/sim/<team>/<robot>/<sensor>``: a simulated sensor of one robot."""
     return f"cross/sim/{team_chunk(team)}/{robot_chunk(robot)}/{chunk(sensor, 'sensor')}"
+
+
+def is_sim_key(key: str) -> bool:
+    """Whether ``key`` (or a key expression) is under ``cross/sim/``: only the simulator may
+    publish there (:mod:`cross.security`)."""
+    return key.startswith("cross/sim/")
 
 
 def liveliness_key(team: str, robot: int | str, role: str) -> str:

@@ -85,6 +85,7 @@ class Imu(Message):
     yaw_rad: Finite  # in the odometry frame (gyro-integrated)
     gyro_z_rps: Finite
     fallen: bool = False
+    referee_tick: int = -1  # the simulator's newest referee by this tick (see Odometry)
 
 
 class Odometry(Message):
@@ -93,6 +94,10 @@ class Odometry(Message):
     x_m: Finite
     y_m: Finite
     theta_rad: Finite
+    # The tick of the newest referee the simulator published by this tick: it publishes the
+    # referee when it changes, not every tick, and a role's step of this tick reads that one
+    # (cross.node_inputs.AnnouncedReferee). -1: no simulator announces one (a robot's own driver).
+    referee_tick: int = -1
 
 
 class Referee(Message):

@@ -25,7 +25,7 @@ from cross.bus import Bus, decoder_for
 from cross.channels import Fifo, LatestValue, Synchronised
 from cross.config import ConfigError
 from cross.messages import Heartbeat, Message, Referee
-from cross.node_inputs import Freshness, SharedInputs, SimClock
+from cross.node_inputs import AnnouncedReferee, Freshness, SharedInputs, SimClock, names_referee
 from cross.role import Every, Input, OnTick, Role, RoleContext, same_tick
 from cross.shutdown import Shutdown
 
@@ -54,7 +54,9 @@ class _Node:
         own = {name for name, spec in specs.items() if spec.kind != "sync" or name == self._trigger_input}
         self.channels = {name: _channel(spec) if name in own else shared.channel(spec, self, self.decoder)
                          for name, spec in specs.items()}
-        self._synchronised = [(name, c) for name, c in self.channels.items() if isinstance(c, Synchronised)]
+        _read_referee_in_force(self.channels, specs)
+        self._synchronised = [(name, c) for name, c in self.channels.items()
+                              if isinstance(c, (Synchronised, AnnouncedReferee))]
         several = {name for name, spec in specs.items() if spec.kind == "sync" and spec.publishers}
         self._readers = [(name, _reader(channel, name == self._trigger_input, name in several), channel)
                          for name, channel in self.channels.items()]
@@ -74,20 +76,23 @@ class _Node:
         self._stepped: tuple[int, msgspec.Struct] | None = None  # the last tick stepped, its outputs
         for name, spec in specs.items():
             if name in own:
-                bus.subscribe(spec.key, spec.type, self._receiver(name), self.decoder)
+                bus.subscribe(spec.key, spec.type, self._receiver(name, spec.key), self.decoder)
         self.token = None if bus.session is None else \
             bus.session.liveliness().declare_token(keys.liveliness_key(ctx.team, ctx.robot, role.name))
 
-    def _receiver(self, name: str):
+    def _receiver(self, name: str, key: str):
         channel = self.channels[name]
         trigger = name == self._trigger_input
         admits, push, received = self._freshness.admits, channel.push, self.received
+        heard = self._freshness.clock.heard if keys.is_sim_key(key) else None
 
         def receive(key: str, msg: Message, now: float) -> None:
             tick = msg.tick
             if not admits(key, tick, now, trigger):
                 self.refused += 1
                 return
+            if heard is not None:
+                heard(tick)
             self.inputs += 1
             push(key, msg)
             if trigger:
@@ -209,12 +214,14 @@ class _Node:
 _TRIGGER, _TRIGGER_FIFO, _SYNC_ONE, _SYNC_SEVERAL, _FIFO, _LATEST = range(6)
 
 
-def _reader(channel: LatestValue | Fifo | Synchronised, trigger: bool, several: bool) -> int:
+def _reader(channel: LatestValue | Fifo | Synchronised | AnnouncedReferee, trigger: bool, several: bool) -> int:
     """What the step sees of an input: the trigger's message (in a list for a fifo), a
     synchronised input's message (of its first publisher that has it) or the list of those that
     arrived (with several publishers), a fifo's drained messages, or the newest value."""
     if trigger:
         return _TRIGGER_FIFO if isinstance(channel, Fifo) else _TRIGGER
+    if isinstance(channel, AnnouncedReferee):
+        return _SYNC_ONE
     if isinstance(channel, Synchronised):
         return _SYNC_SEVERAL if several else _SYNC_ONE
     return _FIFO if isinstance(channel, Fifo) else _LATEST
@@ -236,6 +243,18 @@ def inputs_of(role: Role) -> dict[str, Input]:
     if role.reset is not None and not any(_reads_referee(spec) for spec in specs.values()):
         specs[_TRIAL] = same_tick(keys.SIM_REFEREE, Referee)
     return specs
+
+
+def _read_referee_in_force(channels: dict[str, Any], specs: Mapping[str, Input]) -> None:
+    """Have the role's referee input read the referee in force (:class:`AnnouncedReferee`), named
+    by the first of its synchronised inputs that names one: the simulator's sensors."""
+    sensor = next((channels[name] for name, spec in specs.items() if spec.kind == "sync" and names_referee(spec.type)),
+                  None)
+    if sensor is None:
+        return
+    for name, spec in specs.items():
+        if _reads_referee(spec):
+            channels[name] = AnnouncedReferee(channels[name], sensor)
 
 
 def _reads_referee(spec: Input) -> bool:

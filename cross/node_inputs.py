@@ -33,18 +33,29 @@ DUPLICATE_GAP_S = 0.1
 
 class SimClock:
     """The simulator's newest tick this process heard (-1: none, e.g. on a real robot), and how
-    often it went back (a restarted simulator counts again). Read from the referee, published
-    with every tick just before its clock beat: nearly every role reads the referee already, and
-    the bus takes a key in once for all its subscribers, so this costs no message of its own."""
+    often it went back (a restarted simulator counts again). Read from the referee, for the
+    restarts, and from every message taken in on a simulator key, for the tick: the simulator
+    publishes the referee only when it says something new, and its sensors every tick. Every
+    role reads one of them already, and the bus takes a key in once for all its subscribers, so
+    this costs no message of its own."""
 
     def __init__(self, bus: Bus) -> None:
         self.tick, self.restarts = -1, 0
+        self._referee_tick = -1
         bus.subscribe(keys.SIM_REFEREE, Referee, self._beat, decoder_for("clock"))
 
     def _beat(self, key: str, referee: Referee, now: float) -> None:
-        if referee.tick < self.tick or self.tick < 0:  # a restart, or the first tick: a new count
+        if referee.tick < self._referee_tick or self._referee_tick < 0:  # a restart, or the first: a new count
             self.restarts += 1
-        self.tick = referee.tick  # the newest, not the highest
+            self.tick = referee.tick  # back with it
+        else:
+            self.tick = max(self.tick, referee.tick)
+        self._referee_tick = referee.tick
+
+    def heard(self, tick: int) -> None:
+        """A message of ``tick`` on a simulator key was taken in (after its freshness check)."""
+        if tick > self.tick:
+            self.tick = tick
 
 
 class Freshness:
@@ -105,22 +116,68 @@ class SharedInputs:
         if shared not in self._inputs:
             channel = Synchronised(spec.publishers or (spec.key,), spec.lag)
             self._inputs[shared] = (channel, [])
-            self.bus.subscribe(spec.key, spec.type, self._receiver(*self._inputs[shared]), decoder)
+            self.bus.subscribe(spec.key, spec.type, self._receiver(*self._inputs[shared], spec.key), decoder)
         channel, readers = self._inputs[shared]
         readers.append(reader)
         return channel
 
-    def _receiver(self, channel: Synchronised, readers: list[Reader]):
+    def _receiver(self, channel: Synchronised, readers: list[Reader], key: str):
         admits, push, received = Freshness(self.clock).admits, channel.push, self.received
+        heard = self.clock.heard if keys.is_sim_key(key) else None
 
         def receive(key: str, msg: Message, now: float) -> None:
             if not admits(key, msg.tick, now, False):
                 for reader in readers:
                     reader.refused += 1
                 return
+            if heard is not None:
+                heard(msg.tick)
             for reader in readers:
                 reader.inputs += 1
             push(key, msg)
             received.update(readers)
 
         return receive
+
+
+def names_referee(kind: type[Message]) -> bool:
+    """Whether messages of ``kind`` name the referee in force (the simulator's sensors)."""
+    return "referee_tick" in kind.__struct_fields__
+
+
+class AnnouncedReferee:
+    """What a role's step of tick t reads of its referee input (synchronised, on
+    ``cross/sim/referee``): the referee in force at t. The simulator publishes the referee only
+    when it says something new, and names the tick of the one in force in its sensors of every
+    tick (:class:`cross.messages.Odometry`); so the step waits for the role's sensor of tick t and
+    then for the referee it names. A sensor that names none (-1: no simulator) leaves the referee
+    of tick t itself, as for any synchronised input."""
+
+    def __init__(self, referees: Synchronised, sensor: Synchronised) -> None:
+        self.referees, self.sensor = referees, sensor
+
+    def in_force(self, tick: int) -> int | None:
+        """The tick of the referee that the step of ``tick`` reads (None: its sensor is not in)."""
+        message = self.sensor.first(tick)
+        if message is None:
+            return None
+        named = message.referee_tick
+        return tick if named < 0 else min(named, tick)  # a referee cannot be newer than the tick
+
+    def ready(self, tick: int) -> bool:
+        if tick < 0:
+            return True
+        in_force = self.in_force(tick)
+        if in_force is None:
+            return False
+        return self.referees.ready(tick) if in_force == tick else self.referees.first(in_force) is not None
+
+    def first(self, tick: int) -> Message | None:
+        if tick < 0:
+            return self.referees.first(tick)
+        in_force = self.in_force(tick)
+        return self.referees.first(tick if in_force is None else in_force)
+
+    def missing(self, tick: int) -> list[str]:
+        in_force = self.in_force(tick)
+        return self.sensor.missing(tick) if in_force is None else self.referees.missing(in_force)

@@ -1,9 +1,10 @@
 """The simulator's side of the bus: it publishes the sensors and takes the commands and heads.
 
 Each tick it publishes, for every present robot, ``cross/sim/<team>/<robot>/{camera,imu,odometry}``,
-then ``cross/sim/truth``, ``cross/sim/referee`` and last ``cross/sim/clock`` (the beat); it takes
-``cross/<team>/<robot>/control/command`` and ``cross/<team>/<robot>/vision/head`` into the
-:class:`~sim_bridge.commands.Commands`. Every ``HEARTBEAT_PERIOD_S`` it publishes a
+then ``cross/sim/truth``, ``cross/sim/referee`` (only when it says something new: the sensors
+``imu`` and ``odometry`` name the tick of the referee in force) and last ``cross/sim/clock`` (the
+beat); it takes ``cross/<team>/<robot>/control/command`` and ``cross/<team>/<robot>/vision/head``
+into the :class:`~sim_bridge.commands.Commands`. Every ``HEARTBEAT_PERIOD_S`` it publishes a
 :class:`~cross.messages.Heartbeat` on ``cross/sim/bridge/heartbeat`` counting the payloads it
 refused, which the manager shows in status, and, only while a viewer subscribes, the view stream
 ``cross/sim/view`` (:mod:`cross.view.stream`: a snapshot of the match at most 20 times a second,
@@ -27,6 +28,12 @@ from sim_bridge.constants import CONTROL_DT_S
 from sim_bridge.trial import Observation
 
 _WAKE_S = 0.1  # the longest a wait goes without looking at the stop request
+REFEREE_AGAIN_S = 0.5
+"""In lockstep the referee in force is published again at the first tick after a role declares
+its liveliness token (it listens: it started late, was restarted, or came back from a partition,
+and missed the referee in force, for which its steps wait, each up to its sync deadline), and
+after this much wall time without one, whatever else was missed. At 30 times real time that is
+one referee in some 300 ticks."""
 
 
 class Bridge:
@@ -50,6 +57,10 @@ class Bridge:
         # The truth is for viewers and may be dropped; the lockstep beat may not.
         self._truth = bus.publisher(keys.SIM_TRUTH, Truth, lossless=False)
         self._referee = bus.publisher(keys.SIM_REFEREE, Referee)
+        self._referee_sent: Referee | None = None  # the newest referee published, and what it said
+        self._referee_said: tuple | None = None
+        self._referee_due, self._referee_again_at = False, 0.0
+        self._joined = bus.joined()  # a role that joined late missed the referee in force
         self._clock = bus.publisher(keys.SIM_CLOCK, Clock)
         self._token = None if bus.session is None else bus.session.liveliness().declare_token(keys.SIM_LIVELINESS)
         self._heartbeat = bus.publisher(keys.SIM_HEARTBEAT, Heartbeat, lossless=False, express=False)
@@ -94,28 +105,47 @@ class Bridge:
         A tick published again (start-up) is published as it was: its messages are values."""
         stamp = time.time_ns()
         self.commands.tick = max(self.commands.tick, obs.tick)
+        referee = self._referee_of(obs)
         for robot, (camera, imu, odometry) in self._sensors.items():
             if robot not in obs.cameras:
                 continue
+            obs.imus[robot].referee_tick = obs.odometries[robot].referee_tick = referee.tick
             for publisher, message in ((camera, obs.cameras[robot]), (imu, obs.imus[robot]),
                                        (odometry, obs.odometries[robot])):
                 if message.stamp_ns == 0:
                     message.stamp_ns = stamp
                 publisher.put(message)
-        for message in (obs.truth, obs.referee):
-            if message.stamp_ns == 0:
-                message.stamp_ns = stamp
+        if obs.truth.stamp_ns == 0:
+            obs.truth.stamp_ns = stamp
         self._truth.put(obs.truth)
-        self._referee.put(obs.referee)
+        now = time.monotonic()
+        if self._referee_due or obs.tick == self._tick or now >= self._referee_again_at or self._joined():
+            if referee.stamp_ns == 0:
+                referee.stamp_ns = stamp
+            self._referee.put(referee)
+            self._referee_due, self._referee_again_at = False, now + REFEREE_AGAIN_S
         self._clock.put(Clock(tick=obs.tick, stamp_ns=stamp, sim_time_s=obs.sim_time_s, dt_s=CONTROL_DT_S,
                               trial=trial, mode=self.mode))
         self._tick = obs.tick
         self._ticks += 1
         self.beat()
 
+    def _referee_of(self, obs: Observation) -> Referee:
+        """The referee in force at ``obs``'s tick, which the sensors name: in lockstep its own when
+        it says something new (another trial, state or outcome), else the last one published
+        (every role but communication reads the referee: one every tick was a fifth of a
+        multi-process launch's messages); in realtime its own, every tick (a lossy link may drop
+        any one of them)."""
+        said = _said(obs.referee)
+        if said != self._referee_said or self.mode == "realtime":
+            self._referee_sent, self._referee_said, self._referee_due = obs.referee, said, True
+        return self._referee_sent
+
     def publish_referee(self, referee: Referee) -> None:
         referee.stamp_ns = time.time_ns()
         self._referee.put(referee)
+        self._referee_sent, self._referee_said = referee, _said(referee)
+        self._referee_due, self._referee_again_at = False, time.monotonic() + REFEREE_AGAIN_S
         self._view.offer()
 
     def receive_until(self, wake_at: float) -> None:
@@ -127,3 +157,8 @@ class Bridge:
     def wake(self) -> None:
         """End the wait for commands now (reentrant: a signal handler may call it)."""
         self.loop.wake()
+
+
+def _said(referee: Referee) -> tuple:
+    """What a referee says, without when it says it (its tick and stamp)."""
+    return tuple(getattr(referee, name) for name in referee.__struct_fields__ if name not in ("tick", "stamp_ns"))

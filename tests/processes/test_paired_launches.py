@@ -1,12 +1,10 @@
-"""`tests/processes/paired_launches.py` and the referee-on-change measurement of
-docs/performance.md: the script plays real multi-process launches of two trees at once and
-prints their figures; bad trees are refused before anything starts; the measurement's patch still
-applies to this tree, so the figure stays reproducible."""
+"""`tests/processes/paired_launches.py` (docs/performance.md): the script plays real
+multi-process launches of two trees at once and prints their figures; bad trees and counts are
+refused before anything starts."""
 
 from __future__ import annotations
 
 import json
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -39,10 +37,3 @@ def test_one_round_plays_both_trees_at_once_and_prints_their_ratio() -> None:
 def test_bad_trees_and_counts_are_refused_before_anything_starts(argv: list[str], named: str) -> None:
     done = subprocess.run([sys.executable, str(SCRIPT), *argv], capture_output=True, text=True, timeout=60)
     assert done.returncode == 2 and named in done.stderr and done.stdout == ""
-
-
-@pytest.mark.skipif(shutil.which("git") is None or not (REPO / ".git").exists(), reason="needs the git checkout")
-def test_the_referee_on_change_patch_applies_to_this_tree() -> None:
-    done = subprocess.run(["git", "apply", "--check", str(HERE / "referee_on_change.patch")], cwd=REPO,
-                          capture_output=True, text=True, timeout=60)
-    assert done.returncode == 0, done.stderr

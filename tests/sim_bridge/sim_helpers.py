@@ -43,5 +43,18 @@ def truth_hash(observations) -> str:
     digest = hashlib.sha256()
     for obs in observations:
         for message in (obs.truth, obs.referee, *obs.cameras.values(), *obs.imus.values(), *obs.odometries.values()):
-            digest.update(msgspec.msgpack.encode(message))
+            digest.update(msgspec.msgpack.encode(_as_frozen(message)))
     return digest.hexdigest()
+
+
+def _as_frozen(message):
+    """The message as the digests were frozen: without the sensors' ``referee_tick``, added since
+    (the bridge sets it; a trial alone leaves it at -1). A Struct encodes as the map of its
+    fields in order, so the dict without that key encodes to the frozen bytes."""
+    import msgspec
+
+    if "referee_tick" not in message.__struct_fields__:
+        return message
+    fields = msgspec.structs.asdict(message)
+    assert fields.pop("referee_tick") == -1, "a trial alone names no referee"
+    return fields

@@ -96,7 +96,7 @@ class Odometry(Message):
     theta_rad: Finite
     # The tick of the newest referee the simulator published by this tick: it publishes the
     # referee when it changes, not every tick, and a role's step of this tick reads that one
-    # (cross.node_inputs.AnnouncedReferee). -1: no simulator announces one (a robot's own driver).
+    # (cross.node_inputs.RefereeInForce). -1: no simulator announces one (a robot's own driver).
     referee_tick: int = -1
 
 

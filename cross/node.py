@@ -25,7 +25,7 @@ from cross.bus import Bus, decoder_for
 from cross.channels import Fifo, LatestValue, Synchronised
 from cross.config import ConfigError
 from cross.messages import Heartbeat, Message, Referee
-from cross.node_inputs import AnnouncedReferee, Freshness, SharedInputs, SimClock, names_referee
+from cross.node_inputs import Freshness, SharedInputs, SimClock, reads_referee
 from cross.role import Every, Input, OnTick, Role, RoleContext, same_tick
 from cross.shutdown import Shutdown
 
@@ -43,7 +43,7 @@ class _Node:
         self.ctx, self.role, self.received = ctx, role, received
         specs = inputs_of(role)
         # the input whose referee tells the shell that a new trial starts
-        self._trial_input = next((name for name, spec in specs.items() if _reads_referee(spec)), None)
+        self._trial_input = next((name for name, spec in specs.items() if reads_referee(spec)), None)
         self._trigger_input = role.trigger.input if isinstance(role.trigger, OnTick) else None
         self.deadline_s = _deadlines(role, specs, ctx.params)
         self.decoder = decoder_for(role.name)
@@ -54,9 +54,7 @@ class _Node:
         own = {name for name, spec in specs.items() if spec.kind != "sync" or name == self._trigger_input}
         self.channels = {name: _channel(spec) if name in own else shared.channel(spec, self, self.decoder)
                          for name, spec in specs.items()}
-        _read_referee_in_force(self.channels, specs)
-        self._synchronised = [(name, c) for name, c in self.channels.items()
-                              if isinstance(c, (Synchronised, AnnouncedReferee))]
+        self._synchronised = [(name, c) for name, c in self.channels.items() if isinstance(c, Synchronised)]
         several = {name for name, spec in specs.items() if spec.kind == "sync" and spec.publishers}
         self._readers = [(name, _reader(channel, name == self._trigger_input, name in several), channel)
                          for name, channel in self.channels.items()]
@@ -92,7 +90,7 @@ class _Node:
                 self.refused += 1
                 return
             if heard is not None:
-                heard(tick)
+                heard(msg)
             self.inputs += 1
             push(key, msg)
             if trigger:
@@ -214,14 +212,12 @@ class _Node:
 _TRIGGER, _TRIGGER_FIFO, _SYNC_ONE, _SYNC_SEVERAL, _FIFO, _LATEST = range(6)
 
 
-def _reader(channel: LatestValue | Fifo | Synchronised | AnnouncedReferee, trigger: bool, several: bool) -> int:
+def _reader(channel: LatestValue | Fifo | Synchronised, trigger: bool, several: bool) -> int:
     """What the step sees of an input: the trigger's message (in a list for a fifo), a
     synchronised input's message (of its first publisher that has it) or the list of those that
     arrived (with several publishers), a fifo's drained messages, or the newest value."""
     if trigger:
         return _TRIGGER_FIFO if isinstance(channel, Fifo) else _TRIGGER
-    if isinstance(channel, AnnouncedReferee):
-        return _SYNC_ONE
     if isinstance(channel, Synchronised):
         return _SYNC_SEVERAL if several else _SYNC_ONE
     return _FIFO if isinstance(channel, Fifo) else _LATEST
@@ -240,25 +236,9 @@ def inputs_of(role: Role) -> dict[str, Input]:
     """Everything the shell subscribes to for ``role``: its inputs, and the same-tick referee a
     role that resets but reads no referee is given (the shell reads the trial from it)."""
     specs = dict(role.inputs)
-    if role.reset is not None and not any(_reads_referee(spec) for spec in specs.values()):
+    if role.reset is not None and not any(reads_referee(spec) for spec in specs.values()):
         specs[_TRIAL] = same_tick(keys.SIM_REFEREE, Referee)
     return specs
-
-
-def _read_referee_in_force(channels: dict[str, Any], specs: Mapping[str, Input]) -> None:
-    """Have the role's referee input read the referee in force (:class:`AnnouncedReferee`), named
-    by the first of its synchronised inputs that names one: the simulator's sensors."""
-    sensor = next((channels[name] for name, spec in specs.items() if spec.kind == "sync" and names_referee(spec.type)),
-                  None)
-    if sensor is None:
-        return
-    for name, spec in specs.items():
-        if _reads_referee(spec):
-            channels[name] = AnnouncedReferee(channels[name], sensor)
-
-
-def _reads_referee(spec: Input) -> bool:
-    return spec.type is Referee and spec.key == keys.SIM_REFEREE and spec.kind == "sync"
 
 
 def _channel(spec: Input) -> LatestValue | Fifo | Synchronised:

@@ -16,7 +16,7 @@ from typing import Protocol
 
 from cross import keys
 from cross.bus import Bus, decoder_for
-from cross.channels import Synchronised
+from cross.channels import HISTORY_TICKS, Synchronised
 from cross.codec import Decoder
 from cross.messages import Message, Referee
 from cross.role import Input
@@ -42,20 +42,30 @@ class SimClock:
     def __init__(self, bus: Bus) -> None:
         self.tick, self.restarts = -1, 0
         self._referee_tick = -1
+        self.in_force: dict[int, int] = {}
+        """Per tick, the tick of the referee in force that the simulator's sensors named."""
         bus.subscribe(keys.SIM_REFEREE, Referee, self._beat, decoder_for("clock"))
 
     def _beat(self, key: str, referee: Referee, now: float) -> None:
         if referee.tick < self._referee_tick or self._referee_tick < 0:  # a restart, or the first: a new count
             self.restarts += 1
             self.tick = referee.tick  # back with it
+            self.in_force.clear()
         else:
             self.tick = max(self.tick, referee.tick)
         self._referee_tick = referee.tick
 
-    def heard(self, tick: int) -> None:
-        """A message of ``tick`` on a simulator key was taken in (after its freshness check)."""
+    def heard(self, message: Message) -> None:
+        """A message on a simulator key was taken in (after its freshness check)."""
+        tick = message.tick
         if tick > self.tick:
             self.tick = tick
+        named = getattr(message, "referee_tick", -1)
+        if named >= 0:
+            in_force = self.in_force
+            in_force[tick] = min(named, tick)  # a referee cannot be newer than the tick
+            if len(in_force) > HISTORY_TICKS:
+                del in_force[next(iter(in_force))]
 
 
 class Freshness:
@@ -95,6 +105,12 @@ class Freshness:
         return False
 
 
+def reads_referee(spec: Input) -> bool:
+    """Whether ``spec`` is a role's referee input (synchronised on the simulator's referee): the
+    shell resets the role by it, and reads the referee in force at the step's own tick."""
+    return spec.type is Referee and spec.key == keys.SIM_REFEREE and spec.kind == "sync"
+
+
 class Reader(Protocol):
     """What a shared input counts in each node that reads it."""
 
@@ -114,7 +130,8 @@ class SharedInputs:
         ``decoder`` checks what comes from another session (the first reader's)."""
         shared = (spec.key, spec.type, tuple(spec.publishers), spec.lag)
         if shared not in self._inputs:
-            channel = Synchronised(spec.publishers or (spec.key,), spec.lag)
+            in_force = reads_referee(spec) and spec.lag == 0 and not spec.publishers
+            channel = RefereeInForce(self.clock) if in_force else Synchronised(spec.publishers or (spec.key,), spec.lag)
             self._inputs[shared] = (channel, [])
             self.bus.subscribe(spec.key, spec.type, self._receiver(*self._inputs[shared], spec.key), decoder)
         channel, readers = self._inputs[shared]
@@ -131,7 +148,7 @@ class SharedInputs:
                     reader.refused += 1
                 return
             if heard is not None:
-                heard(msg.tick)
+                heard(msg)
             for reader in readers:
                 reader.inputs += 1
             push(key, msg)
@@ -140,44 +157,26 @@ class SharedInputs:
         return receive
 
 
-def names_referee(kind: type[Message]) -> bool:
-    """Whether messages of ``kind`` name the referee in force (the simulator's sensors)."""
-    return "referee_tick" in kind.__struct_fields__
+class RefereeInForce(Synchronised):
+    """The referee input's history (a synchronised input on ``cross/sim/referee``), read as the
+    referee in force: the simulator publishes the referee when it says something new and names,
+    in its sensors of every tick, the tick of the one in force (:class:`cross.messages.Odometry`,
+    :attr:`SimClock.in_force`). The step of tick t reads that one, once a sensor of tick t named
+    it (every role that reads the referee waits for one of its robot's sensors too); before any
+    names one, or where none does (-1: no simulator), the referee of tick t itself, as any
+    synchronised input."""
 
-
-class AnnouncedReferee:
-    """What a role's step of tick t reads of its referee input (synchronised, on
-    ``cross/sim/referee``): the referee in force at t. The simulator publishes the referee only
-    when it says something new, and names the tick of the one in force in its sensors of every
-    tick (:class:`cross.messages.Odometry`); so the step waits for the role's sensor of tick t and
-    then for the referee it names. A sensor that names none (-1: no simulator) leaves the referee
-    of tick t itself, as for any synchronised input."""
-
-    def __init__(self, referees: Synchronised, sensor: Synchronised) -> None:
-        self.referees, self.sensor = referees, sensor
-
-    def in_force(self, tick: int) -> int | None:
-        """The tick of the referee that the step of ``tick`` reads (None: its sensor is not in)."""
-        message = self.sensor.first(tick)
-        if message is None:
-            return None
-        named = message.referee_tick
-        return tick if named < 0 else min(named, tick)  # a referee cannot be newer than the tick
+    def __init__(self, clock: SimClock) -> None:
+        super().__init__((keys.SIM_REFEREE,), 0)
+        self._in_force = clock.in_force
+        self._referees = self._histories[0]
 
     def ready(self, tick: int) -> bool:
-        if tick < 0:
-            return True
-        in_force = self.in_force(tick)
-        if in_force is None:
-            return False
-        return self.referees.ready(tick) if in_force == tick else self.referees.first(in_force) is not None
+        named = self._in_force.get(tick, tick)
+        return super().ready(tick) if named == tick else named in self._referees
 
     def first(self, tick: int) -> Message | None:
-        if tick < 0:
-            return self.referees.first(tick)
-        in_force = self.in_force(tick)
-        return self.referees.first(tick if in_force is None else in_force)
+        return super().first(self._in_force.get(tick, tick) if tick >= 0 else tick)
 
     def missing(self, tick: int) -> list[str]:
-        in_force = self.in_force(tick)
-        return self.sensor.missing(tick) if in_force is None else self.referees.missing(in_force)
+        return super().missing(self._in_force.get(tick, tick))

@@ -118,12 +118,11 @@ class Bridge:
         if obs.truth.stamp_ns == 0:
             obs.truth.stamp_ns = stamp
         self._truth.put(obs.truth)
-        now = time.monotonic()
-        if self._referee_due or obs.tick == self._tick or now >= self._referee_again_at or self._joined():
+        if self._referee_due or obs.tick == self._tick or time.monotonic() >= self._referee_again_at \
+                or self._joined():
             if referee.stamp_ns == 0:
                 referee.stamp_ns = stamp
-            self._referee.put(referee)
-            self._referee_due, self._referee_again_at = False, now + REFEREE_AGAIN_S
+            self._put_referee(referee)
         self._clock.put(Clock(tick=obs.tick, stamp_ns=stamp, sim_time_s=obs.sim_time_s, dt_s=CONTROL_DT_S,
                               trial=trial, mode=self.mode))
         self._tick = obs.tick
@@ -143,15 +142,20 @@ class Bridge:
 
     def publish_referee(self, referee: Referee) -> None:
         referee.stamp_ns = time.time_ns()
-        self._referee.put(referee)
         self._referee_sent, self._referee_said = referee, _said(referee)
-        self._referee_due, self._referee_again_at = False, time.monotonic() + REFEREE_AGAIN_S
+        self._put_referee(referee)
         self._view.offer()
+
+    def _put_referee(self, referee: Referee) -> None:
+        self._referee.put(referee)
+        self._referee_due, self._referee_again_at = False, time.monotonic() + REFEREE_AGAIN_S
 
     def receive_until(self, wake_at: float) -> None:
         """Take in what arrives until the monotonic time ``wake_at`` (at most ``_WAKE_S`` from
         now) or until something does: one turn of the process's loop."""
         self.beat()
+        if self._joined() and self._referee_sent is not None:  # while a tick waits for a restarted role
+            self._put_referee(self._referee_sent)
         self.loop.turn(min(wake_at, time.monotonic() + _WAKE_S))
 
     def wake(self) -> None:

@@ -67,7 +67,10 @@ def test_sigkilled_decision_processes_lose_no_retained_case(tmp_path) -> None:
         next_kill = time.monotonic() + 10.0
         while not running.ended and time.monotonic() < deadline:
             read_bases(folder, seen)
-            if len(kills) < KILLS and time.monotonic() >= next_kill:
+            # the kills begin once a case is retained, so that some process dies holding one,
+            # however fast the machine plays (the first goal may take a trial or two)
+            holding = any(seen[robot][-1][1] for robot in (1, 2))
+            if len(kills) < KILLS and time.monotonic() >= next_kill and (holding or kills):
                 robot = 1 + len(kills) % 2
                 pid = decision_pid(running.proc.pid, robot)
                 if pid is not None:

@@ -141,18 +141,24 @@ class Bus:
     def joined(self) -> Callable[[], bool]:
         """A check of whether another role declared its liveliness token since the check before: a
         role declares it once it listens (:mod:`cross.node`), so one that just started, or came
-        back from a partition, has missed what was published before. Polled on the caller's
-        thread; always False without a session."""
+        back from a partition, has missed what was published before. Cheap enough for every turn
+        of a loop (a count that zenoh's thread raises, read on the caller's); always False
+        without a session."""
         if self.session is None:
             return lambda: False
-        tokens = self.session.liveliness().declare_subscriber(keys.ROLE_LIVELINESS, zenoh.handlers.RingChannel(256))
-        self._zenoh_subscribers.append(tokens)
+        tokens, checked = [0], [0]  # raised by zenoh's thread only, and read by the caller only
+
+        def on_token(sample: zenoh.Sample) -> None:
+            if sample.kind == zenoh.SampleKind.PUT:
+                tokens[0] += 1
+
+        self._zenoh_subscribers.append(self.session.liveliness().declare_subscriber(keys.ROLE_LIVELINESS, on_token))
 
         def check() -> bool:
-            joined = False
-            while (sample := tokens.try_recv()) is not None:
-                joined |= sample.kind == zenoh.SampleKind.PUT
-            return joined
+            if tokens[0] == checked[0]:
+                return False
+            checked[0] = tokens[0]
+            return True
 
         return check
 

@@ -176,7 +176,7 @@ class RefereeInForce(Synchronised):
         return super().ready(tick) if named == tick else named in self._referees
 
     def first(self, tick: int) -> Message | None:
-        return super().first(self._in_force.get(tick, tick) if tick >= 0 else tick)
+        return super().first(self._in_force.get(tick, tick))  # -1 (no tick) stays -1: the newest
 
     def missing(self, tick: int) -> list[str]:
         return super().missing(self._in_force.get(tick, tick))

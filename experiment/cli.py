@@ -59,7 +59,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="comma-separated, of qcbr,qcbr-paper,metric,reactive (default all four); NAME:KEY=VALUE[:...] "
                         "sets a strategy parameter, e.g. qcbr:frame=body for an ablation cell; "
                         "ROLE.KEY=VALUE sets a parameter of the blue robots' ROLE, e.g. "
-                        "qcbr:localization.adaptive=true")
+                        "qcbr:localization.robust=true")
     p.add_argument("--vision-noise", type=_list(float, "numbers"), default=[1.0],
                    help="comma-separated vision noise scales, e.g. 0.5,1,2 (default 1)")
     p.add_argument("--perception", type=_list(str, "perception profiles"), default=["clean"],

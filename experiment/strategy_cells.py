@@ -1,5 +1,5 @@
 """A strategy cell of ``cross experiment --strategies``: a strategy's name, its parameters, and
-the parameters of the blue robots' other roles (``qcbr:frame=body:localization.adaptive=true``)."""
+the parameters of the blue robots' other roles (``qcbr:frame=body:localization.robust=true``)."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ def parse_strategy(spec: str) -> tuple[str, dict]:
     """A strategy cell's name and its parameters: ``qcbr:frame=body:commit=false`` is ``qcbr``
     with ``frame = "body"`` and ``commit = false`` (values read as TOML where they parse, else
     as text, like ``cross launch --set``), so an ablation is one more name in ``--strategies``.
-    A key ``ROLE.NAME`` (``qcbr:localization.adaptive=true``) is a parameter of the blue team's
+    A key ``ROLE.NAME`` (``qcbr:localization.robust=true``) is a parameter of the blue team's
     role ROLE instead (see :func:`role_params_of`)."""
     from cross.compose import toml_value
 

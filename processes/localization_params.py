@@ -11,6 +11,9 @@ import msgspec
 from msgspec import Meta
 
 
+FLOOR = 50  # the adaptive filter's fewest particles, unless particles_min says otherwise
+
+
 class LocalizationParams(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     """Tuning of the particle filter.
 
@@ -21,9 +24,12 @@ class LocalizationParams(msgspec.Struct, kw_only=True, forbid_unknown_fields=Tru
     """
 
     particles: Annotated[int, Meta(ge=1)] = 500  # the low end of the usual 500-2000: enough here, and cheap
-    adaptive: bool = False
-    particles_min: Annotated[int, Meta(ge=1)] = 100  # adaptive: the floor (the ceiling is particles)
-    kld_epsilon: Annotated[float, Meta(gt=0.0, le=1.0)] = 0.05  # adaptive: the KL distance bound
+    # A converged filter holds about 125-150 particles instead of 500, at the accuracy of 500
+    # (docs/performance.md, "Cheaper steps"); adaptive = false is the fixed count.
+    adaptive: bool = True
+    # adaptive: the floor (the ceiling is particles); unset, FLOOR or particles if fewer
+    particles_min: Annotated[int, Meta(ge=1)] | None = None
+    kld_epsilon: Annotated[float, Meta(gt=0.0, le=1.0)] = 0.15  # adaptive: the KL distance bound
     kld_delta: Annotated[float, Meta(gt=0.0, lt=1.0)] = 0.01  # adaptive: held with probability 1 - this
     kld_bin_m: Annotated[float, Meta(gt=0.0)] = 0.25  # adaptive: the bins' size in x and y
     kld_bin_rad: Annotated[float, Meta(gt=0.0)] = 0.25  # adaptive: and in heading
@@ -65,5 +71,7 @@ class LocalizationParams(msgspec.Struct, kw_only=True, forbid_unknown_fields=Tru
     def __post_init__(self) -> None:
         if self.robust:
             self.unidentified_pairs = self.imu_heading = self.reject_outliers = self.guided_resetting = True
-        if self.adaptive and self.particles_min > self.particles:
+        if self.particles_min is None:
+            self.particles_min = min(FLOOR, self.particles)
+        elif self.adaptive and self.particles_min > self.particles:
             raise ValueError(f"particles_min ({self.particles_min}) is above particles ({self.particles})")

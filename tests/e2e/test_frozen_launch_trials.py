@@ -1,7 +1,7 @@
 """``make run``'s grid replays as frozen: 4 trials of every strategy on every packaged scene, through
 ``cross experiment`` (single-process launches, each playing its cell's trials one after another),
-end as they did when the file was written (commit ``9238c06``): same outcome, same time, same
-retrieved cases. Trial 0 alone is ``tests/processes/test_frozen_trials.py``; this one also catches
+end as they did when the file was written (the commit that made localization's adaptive
+particle count the default): same outcome, same time, same retrieved cases. Trial 0 alone is ``tests/processes/test_frozen_trials.py``; this one also catches
 what passes from one trial of a launch to the next.
 
 A change that alters play on purpose regenerates the file, and says so in its commit:

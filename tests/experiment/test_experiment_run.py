@@ -13,6 +13,7 @@ from pathlib import Path
 import pytest
 
 from experiment.results import TrialLog, trial_key
+from sim_bridge.constants import CAMERA_RANGE_M
 
 MATCH = Path(__file__).parents[2] / "compose" / "match.toml"
 
@@ -161,7 +162,8 @@ def test_capture_writes_the_scene_of_each_decision_as_a_situation_both_case_base
     assert adopted and len(captured) == len(adopted)
     for s, x in zip(captured, adopted):
         assert x.case.split("/")[0].removesuffix("~mirror") in s.id and s.id.startswith("captured-midfield-s1-t")
-        assert math.dist(s.coordinator[:2], s.ball) <= 3.0  # the decider saw the ball: it was within sight
+        # the decider knew the ball: it or its teammate (over the team channel) had it within sight
+        assert min(math.dist(p[:2], s.ball) for p in [s.coordinator, *s.teammates]) <= CAMERA_RANGE_M["ball"]
         assert len(s.teammates) == 1 and len(s.opponents) == 2
     assert len(casebase(plays)) == 8 * len(captured)  # every subset of the two opponents, and the mirror
 

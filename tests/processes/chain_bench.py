@@ -11,7 +11,7 @@ referee), and ``realtime_factor`` (50 ms over ``ms_per_tick``): no launch of the
 layout, can go faster on this machine. The best of ``--repeat`` plays (default 3) is reported, with
 every play's total beside it, because the machine is shared. ``--param`` gives every robot's
 roles a parameter (a TOML value), as a compose file's ``[params]`` would, e.g.
-``--param adaptive=true`` for localization's KLD-sampling.
+``--param adaptive=false`` for localization with a fixed particle count.
 
 ``--steady`` leaves out the heartbeats, whose number follows the wall clock (one per role every
 0.25 s), so that what the play executes depends on its inputs alone: the instruction count of

@@ -2,6 +2,9 @@
 the roles' own declarations on the in-process bus (:mod:`role_chain`, the single-process
 launch's wiring without zenoh), ends as it did when the file was written (commit ca04711, the
 last before the role contract and the local bus): same outcome, same time, same retrieved cases.
+They are played with the filter's fixed particle count (``adaptive = false``), the default when
+they were frozen: the oracle that the speed work's exact changes changed nothing. The adaptive
+count of today's default plays otherwise; ``tests/e2e/test_frozen_launch_trials.py`` freezes it.
 
 A change that alters play on purpose (a strategy, a step's cost) regenerates the file, and says
 so in its commit: ``cross experiment --trials 1 --single-process`` writes the same fields.
@@ -16,6 +19,7 @@ import pytest
 
 FROZEN = [json.loads(line) for line in (Path(__file__).parent / "data" / "frozen_trials.jsonl").open()]
 OPPONENTS = {"red/1": "goalie", "red/2": "defender"}
+AS_FROZEN = {"adaptive": False}  # the localization they were frozen with
 MAX_TICKS = 2400  # past every scene's time limit
 
 
@@ -25,7 +29,7 @@ def _play(scenario: str, strategy: str, seed: int, trial: int) -> tuple[str, flo
     from sim_bridge.trial import Trial
 
     with Trial(load_scenario(scenario), seed=seed, trial=trial) as t:
-        _, stacks = play(t, {"blue/1": strategy, "blue/2": strategy, **OPPONENTS}, MAX_TICKS)
+        _, stacks = play(t, {"blue/1": strategy, "blue/2": strategy, **OPPONENTS}, MAX_TICKS, params=AS_FROZEN)
         outcome = t.outcome
     made = {(key, i.tick): i.retrieval.case for key, stack in stacks.items() for i in stack.intents
             if i.retrieval is not None}  # a retrieval is one per robot and tick, as the ledger counts them

@@ -20,7 +20,8 @@ from processes.strategies.playbook import SITUATIONS
 from processes.strategies.qcbr import Qcbr
 from qcbr.casebase_io import load_learned, save_learned
 from qcbr.cases import CaseBase
-from qcbr.learned import credit, learned
+from qcbr.learned import credit, learned, retain
+from qcbr.mirror import mirror_case
 from learning_trials import empty_bases, play_trials
 from role_scenes import coordinator_view
 
@@ -38,7 +39,12 @@ def test_a_reactive_goal_is_retained_and_played_again_after_a_restart(tmp_path, 
     retained = {cid: rec for b in bases for cid, rec in b.records.items() if rec.origin == "retained"}
     played = {cid: rec for cid, rec in retained.items() if not cid.endswith("~mirror")}
     assert played and all(rec.credit.goal >= 1 for rec in played.values())
-    assert all(cid + "~mirror" in retained for cid in played)
+    policy = LearningParams(folder=str(tmp_path)).learning_policy()
+    for b in bases:
+        for case in (c for c in b.cases.cases if c.id in played):
+            # its mirror is in: kept as ~mirror, or merged into a case (a symmetric play, into itself)
+            assert len(retain(b, mirror_case(case), policy)[0].cases) == len(b.cases)
+    assert any(cid + "~mirror" in retained for cid in played)
     for b in bases:
         assert len(b.cases) == sum(rec.origin == "retained" for rec in b.records.values())
         case = next(iter(b.cases.cases), None)

@@ -55,7 +55,8 @@ def test_parameters_are_checked() -> None:
     with pytest.raises(ConfigError, match="particles"):
         params_of("localization", {"particles": 0}, LocalizationParams)
     assert params_of("localization", {"adaptive": True, "strategy": "qcbr"}, LocalizationParams).adaptive
-    assert params_of("localization", {"particles": 20}, LocalizationParams).particles == 20  # the floor binds only adaptive
+    assert params_of("localization", {"particles": 20}, LocalizationParams).particles_min == 20  # an unset floor follows the ceiling
+    assert params_of("localization", {"adaptive": False, "particles": 200, "particles_min": 300}, LocalizationParams).particles == 200
 
 
 def test_a_converged_filter_holds_fewer_particles_and_stays_accurate() -> None:
@@ -120,4 +121,4 @@ def test_a_floor_at_the_ceiling_replays_the_fixed_count_to_the_bit() -> None:
             pose = loc.step(*walk.advance(tick))
             out.append((pose.x_m, pose.y_m, pose.theta_rad, pose.spread_m, pose.spread_rad))
         return out
-    assert run(LocalizationParams(adaptive=True, particles_min=500)) == run(LocalizationParams())
+    assert run(LocalizationParams(adaptive=True, particles_min=500)) == run(LocalizationParams(adaptive=False))

@@ -264,5 +264,5 @@ def test_under_today_s_simulated_camera_robust_plays_the_frozen_trial(scenario: 
                   if (r["scenario"], r["strategy"]) == (scenario, strategy))
     with Trial(load_scenario(scenario), seed=frozen["seed"], trial=frozen["trial"]) as t:
         play(t, {"blue/1": strategy, "blue/2": strategy, "red/1": "goalie", "red/2": "defender"}, 2400,
-             params={"robust": True})
+             params={"robust": True, "adaptive": False})  # the filter they were frozen with
         assert (t.outcome.kind, round(t.outcome.t_s, 6)) == (frozen["outcome"], frozen["t_outcome_s"])

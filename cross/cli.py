@@ -41,7 +41,8 @@ def _launch(args: argparse.Namespace) -> int:
     from cross import compose, manager
 
     overrides = list(args.set) + (["run.single_process=true"] if args.single_process else [])
-    return manager.launch(compose.load(args.file, overrides), json_lines=args.json, source=args.file)
+    return manager.launch(compose.load(args.file, overrides), json_lines=args.json, source=args.file,
+                          checked=args.checked)
 
 
 def _status(args: argparse.Namespace) -> int:
@@ -135,6 +136,9 @@ def _launch_and_watch(sub) -> None:
     p.add_argument("--single-process", action="store_true", help="run every role in one process")
     p.add_argument("--json", action="store_true",
                    help="print forwarded result lines as JSON objects, one per line (default: key=value text)")
+    p.add_argument("--checked", action="store_true",
+                   help="skip the processes' parameter checks: the caller made them on this very launch "
+                        "(cross experiment does, for every cell before its grid)")
     p.set_defaults(run=_launch)
 
     p = sub.add_parser("status", help="show the processes of running managers")

@@ -106,15 +106,17 @@ def _shown(value: object) -> str:
     return json.dumps(value, separators=(",", ":")) if isinstance(value, (dict, list)) else str(value)
 
 
-def launch(compose: Compose, json_lines: bool = False, source: Path | str = "compose file") -> int:
+def launch(compose: Compose, json_lines: bool = False, source: Path | str = "compose file", checked: bool = False) -> int:
     """Run the launch that ``compose`` (read from ``source``) describes until SIGINT/SIGTERM or
     an ``exit_with`` process ends; returns the manager's exit code (0, or the failed ``exit_with``
     process's, or 1 when a finite launch lost a process it needs). Lines that processes forward go
     to stdout as they are with ``json_lines``, else in :class:`HumanLines`.
 
     Raises :class:`ComposeError` (one line; nothing spawned, nothing written) for parameters a
-    process would refuse, another manager on this hub, or a run folder that cannot be made."""
-    check_params(compose, Path(source))
+    process would refuse (unless the caller ``checked`` them), another manager on this hub, or a
+    run folder that cannot be made."""
+    if not checked:
+        check_params(compose, Path(source))
     shutdown = Shutdown().install()
     name = compose.run.name
     # The hub first: if its port is taken, the launch fails before it writes anything.

@@ -305,23 +305,17 @@ def run(args: argparse.Namespace) -> int:
     console = Console(stderr=True)
     if args.learn is not None:
         return _learn(args, plan, shutdown, console)
+    try:
+        runner = Runner(plan, shutdown, errors=console.file)  # checks every cell's launch first
+    except ConfigError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
                   console=console) as progress:
-        task = progress.add_task("starting", total=None)
-
-        def on_trial(record) -> None:
-            progress.advance(task)
-
-        def on_cell(cell) -> None:
-            progress.update(task, description=cell.label())
-
-        try:
-            runner = Runner(plan, shutdown, on_trial=on_trial, on_cell=on_cell, errors=console.file)
-        except ConfigError as exc:
-            print(f"error: {exc}", file=sys.stderr)
-            return 2
-        progress.update(task, total=runner.planned(),
-                        completed=sum(done(runner.log, c, plan) for c in runner.grid))
+        task = progress.add_task("starting", total=runner.planned(),
+                                 completed=sum(done(runner.log, c, plan) for c in runner.grid))
+        runner.on_trial = lambda record: progress.advance(task)
+        runner.on_cell = lambda cell: progress.update(task, description=cell.label())
         try:
             runner.run()
         except ConfigError as exc:  # the runner's own session could not open, e.g. its port taken

@@ -38,16 +38,17 @@ STOP_WAIT_S = 20.0  # a stopped launch gets this long to leave cleanly before it
 
 
 def launch_command(compose: Path | str, hub: str, sets: Sequence[str] = (), *, single_process: bool = False,
-                   connect: Sequence[str] = ()) -> list[str]:
+                   connect: Sequence[str] = (), checked: bool = False) -> list[str]:
     """The ``cross launch`` command line of ``compose`` with its hub listening on ``hub`` (and
-    linking to ``connect``), then the ``--set`` overrides ``sets`` in order."""
+    linking to ``connect``), then the ``--set`` overrides ``sets`` in order; ``checked``: the
+    caller ran the preflight's parameter checks on this launch already."""
     command = [sys.executable, "-m", "cross.cli", "launch", str(compose), "--json",
                "--set", f"zenoh.listen={json.dumps([hub])}"]
     if connect:
         command += ["--set", f"zenoh.connect={json.dumps(list(connect))}"]
     for item in sets:
         command += ["--set", item]
-    return command + (["--single-process"] if single_process else [])
+    return command + (["--single-process"] if single_process else []) + (["--checked"] if checked else [])
 
 
 def results_of(stdout: str) -> list[dict]:

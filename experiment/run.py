@@ -164,9 +164,25 @@ def launch_sets(plan: Plan, cell: Cell, trials: range, record_dir: Path | None) 
 def launch_command(plan: Plan, cell: Cell, trials: range, hub_port: int, runner_endpoint: str,
                    record_dir: Path | None) -> list[str]:
     """The ``cross launch`` of ``trials`` of ``cell``, its hub on ``hub_port``, linked to the
-    runner's session at ``runner_endpoint``."""
+    runner's session at ``runner_endpoint``; its parameters are :func:`check_cells`' to check."""
     return launch.launch_command(plan.compose, f"tcp/127.0.0.1:{hub_port}", launch_sets(plan, cell, trials, record_dir),
-                                 single_process=plan.single_process, connect=[runner_endpoint])
+                                 single_process=plan.single_process, connect=[runner_endpoint], checked=True)
+
+
+def check_cells(plan: Plan, grid: list[Cell]) -> None:
+    """ConfigError for the first cell whose launch a process would refuse: the manager's preflight
+    of every launch, made once per cell before the grid starts (its launches differ only in their
+    trials and recording, which the runner sets), so that no launch pays for it again."""
+    from cross.compose import ComposeError, load
+    from cross.config import ConfigError
+    from cross.preflight import check_params
+
+    single = ["run.single_process=true"] if plan.single_process else []
+    for cell in grid:
+        try:
+            check_params(load(plan.compose, launch_sets(plan, cell, range(plan.trials), None) + single), plan.compose)
+        except ComposeError as exc:
+            raise ConfigError(f"{cell.label()}: {exc}") from None
 
 
 def _lines(stream, inbox: "queue.SimpleQueue[str | None]") -> None:
@@ -198,8 +214,9 @@ class Runner:
         self.on_trial = on_trial
         self.on_cell = on_cell
         self.errors = errors
-        self.log = TrialLog(plan.out)
         self.grid = cells(plan)
+        check_cells(plan, self.grid)
+        self.log = TrialLog(plan.out)
         self._lock = threading.Lock()  # the log and the callbacks, for launches running at once
         self.throughput = Throughput(jobs=plan.jobs)
 

@@ -57,6 +57,25 @@ def test_a_bad_role_parameter_in_a_cell_is_refused_before_any_launch(tmp_path):
                                    "Expected `int` >= 1 - at `localization.particles_min`")
 
 
+def test_a_launch_the_preflight_would_refuse_is_refused_before_the_grid_and_its_launches_skip_the_check(tmp_path):
+    """The runner makes the manager's parameter checks once per cell, before anything starts (here
+    a red robot's parameter, which no option of the runner sets), and its launches say so."""
+    import subprocess
+    import sys
+
+    bad = tmp_path / "match.toml"
+    bad.write_text(MATCH.read_text().replace('params = { strategy = "goalie" }',
+                                             'params = { strategy = "goalie", particles = 0 }'))
+    done = subprocess.run([sys.executable, "-m", "experiment", "--compose", str(bad), "--scenarios", "midfield",
+                           "--strategies", "reactive", "--trials", "1", "--out", str(tmp_path / "out")],
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2 and not (tmp_path / "out").exists()
+    assert done.stderr.strip().startswith("error: midfield reactive") and "robots[1]" in done.stderr
+    assert done.stderr.count("\n") == 1
+    plan = Plan(compose=MATCH, out=tmp_path, scenarios=["midfield"], strategies=["reactive"], trials=1)
+    assert launch_command(plan, cells(plan)[0], range(1), 17001, "tcp/127.0.0.1:17002", None)[-1] == "--checked"
+
+
 def test_the_grid_pairs_strategies_and_runs_the_reactive_agent_once_per_noise(tmp_path):
     plan = Plan(compose=MATCH, out=tmp_path, scenarios=["midfield"], strategies=["qcbr", "metric", "reactive"],
                 trials=5, vision_noises=[0.5, 1.0], casebase_sizes=[0, 300])

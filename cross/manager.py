@@ -113,8 +113,7 @@ def launch(compose: Compose, json_lines: bool = False, source: Path | str = "com
     to stdout as they are with ``json_lines``, else in :class:`HumanLines`.
 
     Raises :class:`ComposeError` (one line; nothing spawned, nothing written) for parameters a
-    process would refuse (unless the caller ``checked`` them), another manager on this hub, or a
-    run folder that cannot be made."""
+    process would refuse (unless the caller ``checked`` them), another manager, or no run folder."""
     if not checked:
         check_params(compose, Path(source))
     shutdown = Shutdown().install()

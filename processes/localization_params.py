@@ -24,8 +24,8 @@ class LocalizationParams(msgspec.Struct, kw_only=True, forbid_unknown_fields=Tru
     """
 
     particles: Annotated[int, Meta(ge=1)] = 500  # the low end of the usual 500-2000: enough here, and cheap
-    # A converged filter holds about 125-150 particles instead of 500, at the accuracy of 500
-    # (docs/performance.md, "Cheaper steps"); adaptive = false is the fixed count.
+    # KLD-sampling: a trial's filter holds about 125-150 particles on average, not 500, for
+    # up to 7 % more error (docs/performance.md, "The adaptive count by default"); false: 500.
     adaptive: bool = True
     # adaptive: the floor (the ceiling is particles); unset, FLOOR or particles if fewer
     particles_min: Annotated[int, Meta(ge=1)] | None = None

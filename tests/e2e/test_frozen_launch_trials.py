@@ -1,8 +1,10 @@
 """``make run``'s grid replays as frozen: 4 trials of every strategy on every packaged scene, through
 ``cross experiment`` (single-process launches, each playing its cell's trials one after another),
-end as they did when the file was written (the commit that made localization's adaptive
-particle count the default): same outcome, same time, same retrieved cases. Trial 0 alone is ``tests/processes/test_frozen_trials.py``; this one also catches
-what passes from one trial of a launch to the next.
+end as they did when the file was written (commit ``8cda00c``, which made localization's
+adaptive particle count the default; they are the perception study's clean trials 0-3): same
+outcome, same time, same retrieved cases. ``tests/processes/test_frozen_trials.py`` replays trial
+0 of each cell with the fixed count, as frozen at the baseline; this one also catches what passes
+from one trial of a launch to the next.
 
 A change that alters play on purpose regenerates the file, and says so in its commit:
 ``cross experiment --trials 4 --single-process --out R`` writes the records it is made from.

@@ -229,9 +229,9 @@ def test_a_watched_lockstep_match_streams_at_20_hz_shows_everything_and_plays_as
             frame = state_frame_until(url, lambda f: f["source"] == "stream" and _complete(f), 120)
             assert frame is not None, "the viewer never showed the whole match from the stream"
         finished = match.finish(timeout_s=240)
-    # the seeded trial is the frozen one (tests/processes/data/frozen_trials.jsonl: midfield, qcbr)
+    # the seeded trial is the frozen one (tests/e2e/data/frozen_launch_trials.jsonl: midfield, qcbr, trial 0)
     assert len(finished.results) == 3 and (finished.results[0]["outcome"], finished.results[0]["t_outcome_s"]) \
-        == ("goal", 10.95), finished.results
+        == ("goal", 11.6), finished.results
     # n snapshots over w seconds: n <= 20 w + 1.5 at the publisher (RateCap); the receiver's clock
     # adds the links' jitter, which evens out over the whole match. How many there are follows how
     # fast the machine plays the match (three trials take 2-4 s of wall time), so the lower bound

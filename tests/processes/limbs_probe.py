@@ -32,10 +32,10 @@ def limbless() -> None:
 
 
 def frozen() -> dict:
-    from test_frozen_trials import FROZEN, _play
+    from frozen_play import FROZEN, play_frozen
 
     parted = [f"{f['scenario']}-{f['strategy']}" for f in FROZEN
-              if _play(f["scenario"], f["strategy"], f["seed"], f["trial"]) != (f["outcome"], f["t_outcome_s"], f["cases"])]
+              if play_frozen(f) != (f["outcome"], f["t_outcome_s"], f["cases"])]
     return {"trials": len(FROZEN), "as_frozen": len(FROZEN) - len(parted), "parted": parted}
 
 

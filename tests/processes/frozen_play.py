@@ -14,15 +14,16 @@ AS_FROZEN = {"adaptive": False}  # the fixed particle count, the default when th
 MAX_TICKS = 2400  # past every scene's time limit
 
 
-def play_frozen(frozen: dict) -> tuple[str, float, list[str]]:
-    """The outcome, its time and the retrieved cases of the frozen trial ``frozen`` played now."""
+def play_frozen(frozen: dict, params: dict | None = None) -> tuple[str, float, list[str]]:
+    """The outcome, its time and the retrieved cases of the frozen trial ``frozen`` played now,
+    every robot's roles given ``params`` too."""
     from role_chain import play
     from sim_bridge.scenario import load_scenario
     from sim_bridge.trial import Trial
 
     strategy = frozen["strategy"]
     with Trial(load_scenario(frozen["scenario"]), seed=frozen["seed"], trial=frozen["trial"]) as t:
-        _, stacks = play(t, {"blue/1": strategy, "blue/2": strategy, **OPPONENTS}, MAX_TICKS, params=AS_FROZEN)
+        _, stacks = play(t, {"blue/1": strategy, "blue/2": strategy, **OPPONENTS}, MAX_TICKS, params={**AS_FROZEN, **(params or {})})
         outcome = t.outcome
     made = {(key, i.tick): i.retrieval.case for key, stack in stacks.items() for i in stack.intents
             if i.retrieval is not None}  # a retrieval is one per robot and tick, as the ledger counts them

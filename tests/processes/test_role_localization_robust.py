@@ -253,16 +253,7 @@ def test_under_today_s_simulated_camera_robust_plays_the_frozen_trial(scenario: 
     robust and reading the IMU: today's camera names every post and sees no false one, so
     nothing robust acts and the trial ends as frozen (tests/processes/test_frozen_trials.py).
     A gate of 0.1 sigma, rejecting real posts, changes both trials' ends (checked by hand)."""
-    import json
-    from pathlib import Path
+    from frozen_play import FROZEN, play_frozen
 
-    from role_chain import play
-    from sim_bridge.scenario import load_scenario
-    from sim_bridge.trial import Trial
-
-    frozen = next(r for r in map(json.loads, (Path(__file__).parent / "data" / "frozen_trials.jsonl").open())
-                  if (r["scenario"], r["strategy"]) == (scenario, strategy))
-    with Trial(load_scenario(scenario), seed=frozen["seed"], trial=frozen["trial"]) as t:
-        play(t, {"blue/1": strategy, "blue/2": strategy, "red/1": "goalie", "red/2": "defender"}, 2400,
-             params={"robust": True, "adaptive": False})  # the filter they were frozen with
-        assert (t.outcome.kind, round(t.outcome.t_s, 6)) == (frozen["outcome"], frozen["t_outcome_s"])
+    frozen = next(r for r in FROZEN if (r["scenario"], r["strategy"]) == (scenario, strategy))
+    assert play_frozen(frozen, {"robust": True})[:2] == (frozen["outcome"], frozen["t_outcome_s"])

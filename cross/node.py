@@ -82,7 +82,7 @@ class _Node:
         channel = self.channels[name]
         trigger = name == self._trigger_input
         admits, push, received = self._freshness.admits, channel.push, self.received
-        heard = self._freshness.clock.heard if keys.is_sim_key(key) else None
+        heard = self._freshness.clock.hearing(key)
 
         def receive(key: str, msg: Message, now: float) -> None:
             tick = msg.tick
@@ -90,7 +90,7 @@ class _Node:
                 self.refused += 1
                 return
             if heard is not None:
-                heard(msg)
+                heard(msg, now)
             self.inputs += 1
             push(key, msg)
             if trigger:

@@ -27,6 +27,13 @@ message of tick t derives from the sensors of tick t, published after the beat o
 margin absorbs one link running late behind another, and a message beyond it is forged or
 broken: refused, and counted with the refused payloads (a far-future tick would otherwise hold
 a role's channels)."""
+SILENT_S = 0.5
+"""How long after the simulator's last message this process heard its tick still bounds others'
+(:data:`FUTURE_TICKS`). The simulator steps on while a process hears nothing (a cut link, a
+stopped process): ticks past the bound are then the simulator's own, and a bound kept would
+refuse its sensors, the clock's only source, for good. Its sensors come every tick (50 ms in
+real time, a tick deadline of 1 s in lockstep without a robot's command) and no step of the
+simulator lasts this long, so while it plays the bound holds."""
 DUPLICATE_GAP_S = 0.1
 """The shortest time between two steps a trigger key's same tick may cause (:class:`Freshness`)."""
 
@@ -35,12 +42,16 @@ class SimClock:
     """The simulator's newest tick this process heard (-1: none, e.g. on a real robot), and how
     often it went back (a restarted simulator counts again). Read from the referee, for the
     restarts, and from every message taken in on a simulator key, for the tick: the simulator
-    publishes the referee only when it says something new, and its sensors every tick. Every
-    role reads one of them already, and the bus takes a key in once for all its subscribers, so
-    this costs no message of its own."""
+    publishes its sensors every tick, and every role reads one of them already (the bus takes a
+    key in once for all its subscribers, so this costs no message of its own). The referee's
+    own tick is never the clock's: in lockstep the referee in force goes out when it says
+    something new, again when a role joins, and may be many ticks old; a process restarted
+    mid-trial that took its tick for the simulator's would refuse every sensor since as ticked
+    past the clock, and never step again."""
 
     def __init__(self, bus: Bus) -> None:
         self.tick, self.restarts = -1, 0
+        self.heard_at = 0.0  # when a message on a simulator key was last taken in (monotonic s)
         self._referee_tick = -1
         self.in_force: dict[int, int] = {}
         """Per tick, the tick of the referee in force that the simulator's sensors named."""
@@ -49,14 +60,19 @@ class SimClock:
     def _beat(self, key: str, referee: Referee, now: float) -> None:
         if referee.tick < self._referee_tick or self._referee_tick < 0:  # a restart, or the first: a new count
             self.restarts += 1
-            self.tick = referee.tick  # back with it
             self.in_force.clear()
-        else:
-            self.tick = max(self.tick, referee.tick)
+            if self._referee_tick >= 0:
+                self.tick = -1  # the new simulator's tick: its next sensor message tells
         self._referee_tick = referee.tick
 
-    def heard(self, message: Message) -> None:
+    def hearing(self, key: str):
+        """What to call with each message taken in on ``key``: :meth:`heard` on the simulator's
+        sensors and clock, nothing elsewhere, nor on its referee (whose tick is no clock's)."""
+        return self.heard if keys.is_sim_key(key) and key != keys.SIM_REFEREE else None
+
+    def heard(self, message: Message, now: float) -> None:
         """A message on a simulator key was taken in (after its freshness check)."""
+        self.heard_at = now
         tick = message.tick
         if tick > self.tick:
             self.tick = tick
@@ -77,17 +93,17 @@ class Freshness:
         self._newest: dict[str, tuple[int, float, int]] = {}
 
     def admits(self, key: str, tick: int, now: float, trigger: bool) -> bool:
-        """Not more than ``FUTURE_TICKS`` past the simulator's tick, and: a newer tick than its
-        key's last, an older one once the simulator's ticks went back since (a new bridge; or no
-        simulator), or the same tick again (on the trigger input at most every
-        ``DUPLICATE_GAP_S``: the simulator repeats its first tick until every robot answered).
-        Old ticks would otherwise overwrite a synchronised input's value of the tick it waits for
+        """Not more than ``FUTURE_TICKS`` past the simulator's tick (if heard within
+        ``SILENT_S``), and: a newer tick than its key's last, an older one once the simulator's
+        ticks went back since (a new bridge; or no simulator), or the same tick again (on the
+        trigger input at most every ``DUPLICATE_GAP_S``: the simulator repeats its first tick
+        until every robot answered). Old ticks would otherwise overwrite a synchronised input's value of the tick it waits for
         and reset a role as if the simulator had restarted; a flood of repeated ticks would force
         steps."""
         clock = self.clock
         if tick < 0:
             return True
-        if 0 <= clock.tick < tick - FUTURE_TICKS:
+        if 0 <= clock.tick < tick - FUTURE_TICKS and now - clock.heard_at < SILENT_S:
             return False
         newest = self._newest
         last = newest.get(key)
@@ -140,7 +156,7 @@ class SharedInputs:
 
     def _receiver(self, channel: Synchronised, readers: list[Reader], key: str):
         admits, push, received = Freshness(self.clock).admits, channel.push, self.received
-        heard = self.clock.heard if keys.is_sim_key(key) else None
+        heard = self.clock.hearing(key)
 
         def receive(key: str, msg: Message, now: float) -> None:
             if not admits(key, msg.tick, now, False):
@@ -148,7 +164,7 @@ class SharedInputs:
                     reader.refused += 1
                 return
             if heard is not None:
-                heard(msg)
+                heard(msg, now)
             for reader in readers:
                 reader.inputs += 1
             push(key, msg)

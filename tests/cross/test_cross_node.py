@@ -11,7 +11,7 @@ import msgspec
 
 from cross import codec, keys
 from cross.bus import Bus
-from cross.messages import Heartbeat, Odometry, Pose, TeamState
+from cross.messages import Heartbeat, Imu, Odometry, Pose, Referee, TeamState
 from cross.node import run_roles
 from cross.role import Input, OnTick, Output, Role, RoleContext
 from cross.shutdown import Shutdown
@@ -325,29 +325,80 @@ def open_own_session(hub):
     return open_session(SessionConfig(mode="peer", listen=[], connect=[hub[0]]))
 
 
-def test_a_message_ticks_beyond_the_simulator_s_clock_is_refused_and_counted():
+class _PingImuReferee(msgspec.Struct):
+    tick: int
+    ping: Pose
+    imu: Imu | None
+    referee: Referee | None
+
+
+def _echo_hearing_the_simulator(ctx: RoleContext) -> Role:
+    """The echo role reading the simulator's IMU and referee too, as every role reads some
+    simulator sensor: the shell's clock follows those."""
+    role = echo(ctx)
+    return Role(name=role.name, step=lambda inputs: role.step(inputs), reads=_PingImuReferee, trigger=role.trigger,
+                inputs={**role.inputs, "imu": Input(keys.sim_key(ctx.team, ctx.robot, "imu"), Imu),
+                        "referee": Input(keys.SIM_REFEREE, Referee)},
+                outputs=role.outputs)
+
+
+def _clocked_echo():
+    """A shell stepping that role on an in-process bus; what it answered; and a way to send
+    a ping of some tick, the simulator's IMU and its referee."""
     from cross.codec import Decoder
-    from cross.messages import Referee
     from cross.node import NodeLoop
-    from cross.node_inputs import FUTURE_TICKS
 
     bus = Bus(None)
-    loop = NodeLoop(bus, [(RoleContext(team="blue", robot=1), echo(RoleContext(team="blue", robot=1)))])
+    ctx = RoleContext(team="blue", robot=1)
+    loop = NodeLoop(bus, [(ctx, _echo_hearing_the_simulator(ctx))])
     pongs: list[Pose] = []
     bus.subscribe(PONG, Pose, lambda key, msg, now: pongs.append(msg), Decoder())
-    ping, referee = bus.publisher(PING, Pose), bus.publisher(keys.SIM_REFEREE, Referee)
+    ping, imu, referee = (bus.publisher(PING, Pose), bus.publisher(keys.sim_key("blue", 1, "imu"), Imu),
+                          bus.publisher(keys.SIM_REFEREE, Referee))
 
-    def send(tick: int) -> None:
-        ping.put(Pose(tick=tick, x_m=0.0, y_m=0.0, theta_rad=0.0))
+    def send(tick: int, what: str = "ping", x: float = 0.0) -> None:
+        if what == "ping":
+            ping.put(Pose(tick=tick, x_m=x, y_m=0.0, theta_rad=0.0))
+        elif what == "imu":
+            imu.put(Imu(tick=tick, yaw_rad=0.0, gyro_z_rps=0.0))
+        else:
+            referee.put(Referee(tick=tick, state="playing"))
         for _ in range(3):
             loop.turn(time.monotonic())
 
+    return loop, pongs, send
+
+
+def test_a_message_ticks_beyond_the_simulator_s_clock_is_refused_and_counted():
+    from cross.node_inputs import FUTURE_TICKS
+
+    loop, pongs, send = _clocked_echo()
     send(10**9)  # before the simulator's first tick (a real robot has none): no bound
-    referee.put(Referee(tick=5, state="playing"))
+    send(5, "referee")  # a simulator's first referee: its count begins, an older tick is let in
+    send(5, "imu")
     send(5 + FUTURE_TICKS)  # positive control: within the margin
     send(6 + FUTURE_TICKS)  # forged: past it
     assert [p.tick for p in pongs] == [10**9, 5 + FUTURE_TICKS]
     assert loop.nodes[0].refused == 1
+
+
+def test_a_process_started_mid_trial_takes_in_the_ticks_after_an_old_referee_in_force():
+    """A role restarted mid-trial in lockstep hears first the referee in force, published again
+    when it joins, whose tick is that of the trial's start: the clock is the sensors' tick, not
+    that one, else every sensor since is refused as future and the role never steps again."""
+    from cross.node_inputs import FUTURE_TICKS
+
+    loop, pongs, send = _clocked_echo()
+    send(352, "referee")  # in force since tick 352
+    send(500, "imu")  # positive control of the bound below: the clock is at 500
+    send(500)
+    send(501 + FUTURE_TICKS)
+    assert [p.tick for p in pongs] == [500] and loop.nodes[0].refused == 1
+    send(3, "referee")  # a new simulator: its tick is unknown until its sensors say
+    send(4, "imu")
+    send(4 + FUTURE_TICKS)
+    send(5 + FUTURE_TICKS)
+    assert [p.tick for p in pongs] == [500, 4 + FUTURE_TICKS] and loop.nodes[0].refused == 2
 
 
 def test_old_ticks_are_refused_until_the_simulator_s_ticks_go_back_and_a_repeated_tick_steps_at_most_every_gap():
@@ -355,23 +406,11 @@ def test_old_ticks_are_refused_until_the_simulator_s_ticks_go_back_and_a_repeate
     roles and changed a trial): an old tick is refused and counted unless the simulator's ticks
     went back since (a new bridge replays from its first tick), and the same tick again causes a
     step at most every DUPLICATE_GAP_S (the simulator repeats its first tick at start-up)."""
-    from cross.codec import Decoder
-    from cross.messages import Referee
-    from cross.node import NodeLoop
     from cross.node_inputs import DUPLICATE_GAP_S
 
-    bus = Bus(None)
-    loop = NodeLoop(bus, [(RoleContext(team="blue", robot=1), echo(RoleContext(team="blue", robot=1)))])
-    pongs: list[Pose] = []
-    bus.subscribe(PONG, Pose, lambda key, msg, now: pongs.append(msg), Decoder())
-    ping, referee = bus.publisher(PING, Pose), bus.publisher(keys.SIM_REFEREE, Referee)
-
-    def send(tick: int, x: float = 0.0) -> None:
-        ping.put(Pose(tick=tick, x_m=x, y_m=0.0, theta_rad=0.0))
-        for _ in range(3):
-            loop.turn(time.monotonic())
-
-    referee.put(Referee(tick=20, state="playing"))
+    loop, pongs, send = _clocked_echo()
+    send(20, "referee")
+    send(20, "imu")
     send(20)
     send(19, x=9.0)  # an old tick: refused
     for _ in range(50):  # a burst of the same tick: no step
@@ -380,6 +419,22 @@ def test_old_ticks_are_refused_until_the_simulator_s_ticks_go_back_and_a_repeate
     time.sleep(DUPLICATE_GAP_S)
     send(20)  # the same tick after the gap: a step, answered with the outputs of tick 20
     assert [(p.tick, p.x_m) for p in pongs] == [(20, 0.0), (20, 0.0)]
-    referee.put(Referee(tick=3, state="playing"))  # a new bridge counts from its first tick
+    send(3, "referee")  # a new bridge counts from its first tick
     send(3, x=1.0)
     assert [(p.tick, p.x_m) for p in pongs][-1] == (3, 1.0) and loop.nodes[0].refused == 51
+
+
+def test_after_a_silence_the_simulator_s_ticks_move_the_clock_on():
+    """A process that heard nothing of the simulator for a while (a cut link, a stopped process)
+    takes in its ticks since: the clock bounds other ticks only while the simulator is heard,
+    else its sensors, the clock's only source, would be refused for good."""
+    from cross.node_inputs import FUTURE_TICKS, SILENT_S
+
+    loop, pongs, send = _clocked_echo()
+    send(200, "imu")
+    send(300, "imu")  # the positive control: past the bound while the simulator is heard, refused
+    send(200 + FUTURE_TICKS)
+    time.sleep(SILENT_S)
+    send(400, "imu")  # the link back
+    send(400)
+    assert [p.tick for p in pongs] == [200 + FUTURE_TICKS, 400] and loop.nodes[0].refused == 1

@@ -59,11 +59,12 @@ def test_sigkilled_decision_processes_lose_no_retained_case(tmp_path) -> None:
     rng = np.random.default_rng(7)
     sets = [f'run.folder="{tmp_path / "runs"}"', f"trials={TRIALS}", 'sim.scenario="midfield"', "sim.seed=7",
             'blue.strategy="qcbr"', f'blue.learning={{folder="{folder}", policy={{min_uses=1000000}}, share={{bytes_per_s=500.0}}}}',
-            "run.restart.max_restarts=100"]
+            # a kill every few seconds makes every run short: the backoff would grow to its cap
+            "run.restart.max_restarts=100", "run.restart.backoff_cap_s=0.4"]
     seen: dict[int, list] = {1: [], 2: []}
     kills = []
     with launch(COMPOSE, sets, probe=False, stop_signal=signal.SIGTERM) as running:
-        deadline = time.monotonic() + 600.0
+        deadline = time.monotonic() + 240.0  # within the test's timeout: a stalled launch fails below
         next_kill = time.monotonic() + 10.0
         while not running.ended and time.monotonic() < deadline:
             read_bases(folder, seen)
@@ -78,14 +79,20 @@ def test_sigkilled_decision_processes_lose_no_retained_case(tmp_path) -> None:
                     kills.append((robot, pid, len(seen[robot][-1][1])))  # retained cases it had
                     next_kill = time.monotonic() + float(rng.uniform(2.0, 5.0))
             time.sleep(0.05)
+        stalled = not running.ended
         finished = running.finish(30.0)
     read_bases(folder, seen)
     print("kills (robot, pid, retained cases then):", kills,
           "final (step, retained):", [(seen[r][-1][0], len(seen[r][-1][1])) for r in (1, 2)])
+    assert not stalled, f"the launch did not end within its deadline: {len(finished.results)} trials played"
     assert len(kills) == KILLS and all(not alive(pid) for _, pid, _ in kills)
     assert any(retained for _, _, retained in kills)  # some process was killed holding retained cases
     assert finished.returncode == 0, finished.stderr[-2000:]
     assert len(finished.results) == TRIALS
+    # A restarted process steps again at once: each kill costs a few ticks stepped without its
+    # robot's command (each after the bridge's 1 s deadline), not the rest of a trial.
+    misses = [trial["deadline_misses"] for trial in finished.results]
+    assert sum(misses) <= 10 * KILLS, f"deadline misses per trial {misses}: a restarted process did not step again"
     for robot in (1, 2):
         steps = [step for step, _ in seen[robot]]
         assert steps == sorted(steps), f"robot {robot}: a restarted process forgot its file"

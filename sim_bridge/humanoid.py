@@ -1,12 +1,14 @@
-"""The kid-size humanoid body: an articulated PyBullet multibody generated from a link table.
+"""The kid-size humanoid body: a PyBullet multibody generated from a link table.
 
 Only the torso collides: one capsule of radius ``ROBOT_RADIUS_M`` from the ground to
 ``ROBOT_CAPSULE_TOP_M``, which the ball bounces off, rays stop at, and which lies on the ground
-when the robot has fallen. Head (pan, tilt; the camera sits in it), arms and legs are visual links
-whose joints are set kinematically every control tick; their centres of mass sit on their joint
-axes and their motors are off, so gravity does not move them between ticks. Measured on four
-robots: joint motors made a physics step 5x slower, and each awake link costs about 1.5 µs per
-step, so the legs are one link each and the bodies may sleep (see :func:`build_humanoid`).
+when the robot has fallen. Head (pan, tilt; the camera sits in it), arms and legs are optional
+visual links (``sim.limbs``, off by default: no camera image is rendered, so play does not need
+them, and a physics step costs twice with them) whose joints are set kinematically every control
+tick; their centres of mass sit on their joint axes and their motors are off, so gravity does
+not move them between ticks. Measured on four robots: joint motors made a physics step 5x
+slower, and each awake link costs about 1.5 µs per step, so the legs are one link each and the
+bodies may sleep (see :func:`build_humanoid`).
 
 The base frame is the ground point under the torso, +x forward, so posing a standing robot is
 ``(x, y, 0)`` with its yaw.
@@ -59,8 +61,9 @@ JOINT = {link.name: index for index, link in enumerate(LINKS)}
 assert abs(_TORSO_MASS_KG + sum(link.mass_kg for link in LINKS) - ROBOT_MASS_KG) < 1e-9
 
 
-def build_humanoid(client, team: str) -> int:
-    """Create one humanoid in ``client`` (a ``BulletClient``) and return its body id.
+def build_humanoid(client, team: str, limbs: bool = False) -> int:
+    """Create one humanoid in ``client`` (a ``BulletClient``) and return its body id; without
+    ``limbs``, the torso alone (the camera needs no head: its pose is computed, no image drawn).
 
     The base is kinematic (mass 0): the walk model moves it by setting its pose. Long because
     PyBullet's multi-body call takes every link's eleven properties at once.
@@ -77,26 +80,27 @@ def build_humanoid(client, team: str) -> int:
         pybullet.GEOM_CAPSULE, radius=ROBOT_RADIUS_M * 0.8, length=capsule_height,
         visualFramePosition=torso_centre, rgbaColor=TEAM_RGBA.get(team, _LIMB_RGBA),
     )
+    links = LINKS if limbs else ()
     link_visuals = [
         client.createVisualShape(pybullet.GEOM_BOX, halfExtents=link.box_half,
                                  visualFramePosition=link.box_xyz, rgbaColor=_LIMB_RGBA)
-        for link in LINKS
+        for link in links
     ]
-    count = len(LINKS)
+    count = len(links)
     body = client.createMultiBody(
         baseMass=0.0,
         baseCollisionShapeIndex=collision,
         baseVisualShapeIndex=visual,
-        linkMasses=[link.mass_kg for link in LINKS],
+        linkMasses=[link.mass_kg for link in links],
         linkCollisionShapeIndices=[-1] * count,
         linkVisualShapeIndices=link_visuals,
-        linkPositions=[link.joint_xyz for link in LINKS],
+        linkPositions=[link.joint_xyz for link in links],
         linkOrientations=[(0, 0, 0, 1)] * count,
         linkInertialFramePositions=[(0, 0, 0)] * count,
         linkInertialFrameOrientations=[(0, 0, 0, 1)] * count,
-        linkParentIndices=[0 if link.parent == "torso" else JOINT[link.parent] + 1 for link in LINKS],
+        linkParentIndices=[0 if link.parent == "torso" else JOINT[link.parent] + 1 for link in links],
         linkJointTypes=[pybullet.JOINT_REVOLUTE] * count,
-        linkJointAxis=[link.axis for link in LINKS],
+        linkJointAxis=[link.axis for link in links],
     )
     client.setJointMotorControlArray(body, list(range(count)), pybullet.VELOCITY_CONTROL,
                                      forces=[0.0] * count)

@@ -48,6 +48,9 @@ class Settings(msgspec.Struct, kw_only=True):
     perception_scale: Annotated[Annotated[float, Meta(ge=0.0, le=SCALE_MAX)] | None, Meta(description=(
         "scale of the profile's departure from clean: 0 clean, 1 the profile, 2 twice as far "
         "(default: the scenario's with its profile, else 1)"))] = None
+    limbs: Annotated[bool, Meta(description=(
+        "build the humanoids' visual limbs, posed every tick (for a PyBullet viewer: no camera image "
+        "is rendered, so play needs none, and a physics step with them costs twice)"))] = False
     tick_deadline_s: Annotated[float, Meta(gt=0.0, le=3600.0,
                                            description="lockstep: longest wait for a tick's commands")] = 1.0
     startup_timeout_s: Annotated[float, Meta(gt=0.0, le=86400.0,
@@ -102,6 +105,8 @@ def add_settings_flags(parser: argparse.ArgumentParser) -> None:
             spec["action"] = "append"
         elif origin is Literal:
             spec["choices"] = get_args(kind)
+        elif kind is bool:
+            spec["action"] = argparse.BooleanOptionalAction
         elif kind in (int, float):
             spec["type"] = kind
         parser.add_argument(_flag(name, meta), **spec)

@@ -69,12 +69,15 @@ class Trial:
 
     ``first_tick`` numbers this trial's first observation (the bridge counts ticks across
     trials); ``absent`` lists robots (``"red/1"``) left out of the world; ``vision_noise`` scales
-    the camera's noise; ``perception`` is the profile (default: the scenario's, at its scale).
+    the camera's noise; ``perception`` is the profile (default: the scenario's, at its scale);
+    ``limbs``: the humanoids' visual limbs, posed every tick (:mod:`sim_bridge.humanoid`).
     """
 
     def __init__(self, scenario: Scenario, seed: int, trial: int, *, absent: frozenset[str] = frozenset(),
-                 vision_noise: float = 1.0, first_tick: int = 0, perception: Perception | None = None) -> None:
+                 vision_noise: float = 1.0, first_tick: int = 0, perception: Perception | None = None,
+                 limbs: bool = False) -> None:
         self.scenario = scenario
+        self.limbs = limbs
         self.perception = resolve(scenario.perception, scenario.perception_scale) if perception is None else perception
         self.seed = seed
         self.trial = trial
@@ -145,7 +148,7 @@ class Trial:
         # children 5 and 6 are the profile's: the first five draw as they did before profiles
         gait_ss, kick_ss, fall_ss, camera_ss, sense_ss, phantom_ss, slip_ss = seed_sequence(
             self.seed, self.trial, placement.team, placement.robot).spawn(7)
-        body = world.add_robot(placement.team)
+        body = world.add_robot(placement.team, self.limbs)
         robot = SimRobot(
             team=placement.team, number=placement.robot, body=body,
             x_m=placement.x_m + dx_m, y_m=placement.y_m + dy_m,
@@ -237,6 +240,8 @@ class Trial:
 
     def _pose_joints(self, robot: SimRobot) -> None:
         """Set the visual joints that changed since the last tick."""
+        if not self.limbs:
+            return
         swing = robot.swing
         angles = humanoid.joint_angles(robot.pan_rad, robot.tilt_rad,
                                        None if swing is None else swing.elapsed_s,

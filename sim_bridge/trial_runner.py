@@ -74,7 +74,8 @@ class TrialRunner:
         """Play trial ``number``; whether it reached an outcome (else it was aborted)."""
         options = self.options
         with Trial(options.scenario, options.settings.seed, number, absent=options.absent,
-                   vision_noise=options.settings.vision_noise, first_tick=self.tick) as trial, \
+                   vision_noise=options.settings.vision_noise, first_tick=self.tick,
+                   limbs=options.settings.limbs) as trial, \
                 self._recorder(number) as recorder:
             obs = trial.reset()
             self._emit(obs, number, recorder)

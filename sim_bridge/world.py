@@ -139,9 +139,9 @@ class World:
         self.client.changeDynamics(body, -1, restitution=0.1, lateralFriction=1.0)
         return body
 
-    def add_robot(self, team: str) -> int:
-        """Add a humanoid of ``team`` and return its body id."""
-        return humanoid.build_humanoid(self.client, team)
+    def add_robot(self, team: str, limbs: bool = False) -> int:
+        """Add a humanoid of ``team`` (with its visual ``limbs`` or not) and return its body id."""
+        return humanoid.build_humanoid(self.client, team, limbs)
 
     def pose_robot(self, body: int, x_m: float, y_m: float, theta_rad: float, fallen: bool) -> None:
         """Move a kinematic robot (no velocity: the ball is pushed by penetration recovery)."""

@@ -56,7 +56,7 @@ def _timed(totals: collections.Counter, part: str, step, started: list[float]):
     return run
 
 
-def play_once(params: dict) -> tuple[int, float, dict[str, float], str]:
+def play_once(params: dict, limbs: bool = False) -> tuple[int, float, dict[str, float], str]:
     """One play: (ticks, wall seconds from the first step, seconds per part, outcome)."""
     totals: collections.Counter = collections.Counter()
     started: list[float] = []
@@ -64,7 +64,7 @@ def play_once(params: dict) -> tuple[int, float, dict[str, float], str]:
     def instrument(name: str, role):
         return dataclasses.replace(role, step=_timed(totals, name, role.step, started))
 
-    with Trial(load_scenario("midfield"), seed=1, trial=0) as trial:
+    with Trial(load_scenario("midfield"), seed=1, trial=0, limbs=limbs) as trial:
         trial.step = _timed(totals, "simulator", trial.step, started)
         observations, _ = play(trial, STRATEGIES, MAX_TICKS, wrap=instrument, params=params)
         wall = time.perf_counter() - started[0]
@@ -85,6 +85,7 @@ def main() -> int:
     parser.add_argument("--repeat", type=int, default=3, help="plays; the fastest is reported (default 3)")
     parser.add_argument("--param", action="append", default=[], help="KEY=VALUE for every role, repeatable")
     parser.add_argument("--steady", action="store_true", help="no heartbeats (for instruction counts)")
+    parser.add_argument("--limbs", action="store_true", help="the humanoids with their visual limbs (sim.limbs)")
     args = parser.parse_args()
     if args.steady:
         _without_heartbeats()
@@ -92,7 +93,7 @@ def main() -> int:
     if args.repeat < 1:
         print("error: --repeat: expected at least 1", file=sys.stderr)
         return 2
-    plays = [play_once(params) for _ in range(args.repeat)]
+    plays = [play_once(params, args.limbs) for _ in range(args.repeat)]
     ticks, wall, parts, outcome = min(plays, key=lambda play: play[1] / play[0])
     ms_per_tick = 1000 * wall / ticks
     print(json.dumps({

@@ -1,7 +1,8 @@
 """The trials frozen at the baseline (``data/frozen_trials.jsonl``: trial 0 of every strategy on
 every packaged scene, commit ca04711) and how they are played: by the roles' own declarations on
-the in-process bus (:mod:`role_chain`), with the localization they were frozen with.
-``test_frozen_trials.py`` checks them; ``limbs_probe.py`` plays them with the simulator changed."""
+the in-process bus (:mod:`role_chain`), with the localization and the humanoids' limbs they were
+frozen with.
+``test_frozen_trials.py`` checks them; ``limbs_probe.py`` plays them without the limbs."""
 
 from __future__ import annotations
 
@@ -14,15 +15,16 @@ AS_FROZEN = {"adaptive": False}  # the fixed particle count, the default when th
 MAX_TICKS = 2400  # past every scene's time limit
 
 
-def play_frozen(frozen: dict, params: dict | None = None) -> tuple[str, float, list[str]]:
+def play_frozen(frozen: dict, params: dict | None = None, limbs: bool = True) -> tuple[str, float, list[str]]:
     """The outcome, its time and the retrieved cases of the frozen trial ``frozen`` played now,
-    every robot's roles given ``params`` too."""
+    every robot's roles given ``params`` too, the humanoids with their visual ``limbs`` (as frozen)
+    or not."""
     from role_chain import play
     from sim_bridge.scenario import load_scenario
     from sim_bridge.trial import Trial
 
     strategy = frozen["strategy"]
-    with Trial(load_scenario(frozen["scenario"]), seed=frozen["seed"], trial=frozen["trial"]) as t:
+    with Trial(load_scenario(frozen["scenario"]), seed=frozen["seed"], trial=frozen["trial"], limbs=limbs) as t:
         _, stacks = play(t, {"blue/1": strategy, "blue/2": strategy, **OPPONENTS}, MAX_TICKS, params={**AS_FROZEN, **(params or {})})
         outcome = t.outcome
     made = {(key, i.tick): i.retrieval.case for key, stack in stacks.items() for i in stack.intents

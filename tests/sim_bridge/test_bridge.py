@@ -237,13 +237,16 @@ def test_params_json_gives_the_settings_the_flags_win_and_other_keys_are_ignored
     from sim_bridge.settings import build_parser, parse_options
 
     params = {"scenario": "wing", "seed": 3, "trials": 5, "mode": "realtime", "absent": ["red/1"],
-              "tags": {"strategy": "qcbr"}, "team_robots": [1, 2], "strategy": "qcbr"}
+              "tags": {"strategy": "qcbr"}, "team_robots": [1, 2], "strategy": "qcbr", "limbs": True}
     options = parse_options(build_parser().parse_args(["--params-json", json.dumps(params), "--seed", "9"]))
     given = options.settings
-    assert (options.scenario.name, given.seed, given.trials, given.mode) == ("wing", 9, 5, "realtime")
+    assert (options.scenario.name, given.seed, given.trials, given.mode, given.limbs) == ("wing", 9, 5, "realtime", True)
+    flagged = parse_options(build_parser().parse_args(["--params-json", json.dumps(params), "--no-limbs"])).settings
+    assert flagged.limbs is False
     assert options.absent == {"red/1"} and given.tags == {"strategy": "qcbr"}
     defaults = parse_options(build_parser().parse_args(["--scenario", "midfield"])).settings
-    assert (defaults.seed, defaults.trials, defaults.first_trial, defaults.mode, defaults.vision_noise) == (0, 1, 0, "lockstep", 1.0)
+    assert (defaults.seed, defaults.trials, defaults.first_trial, defaults.mode, defaults.vision_noise,
+            defaults.limbs) == (0, 1, 0, "lockstep", 1.0, False)
     assert (defaults.tick_deadline_s, defaults.startup_timeout_s, defaults.record_dir, defaults.tags) == (1.0, 60.0, None, {})
 
 

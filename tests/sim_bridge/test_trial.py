@@ -57,3 +57,18 @@ def test_absent_robot_is_not_in_the_world_and_does_not_change_the_others_draws()
     assert sorted(b.cameras) == ["blue/1", "blue/2", "red/2"]
     assert [r for r in a.truth.robots if r.team != "red" or r.robot != 1] == b.truth.robots
     assert a.truth.ball == b.truth.ball
+
+
+def test_without_limbs_a_humanoid_is_its_torso_and_the_trial_plays_as_seeded():
+    """``limbs=False`` (``sim.limbs``): no link but the colliding torso, nothing to pose, and a
+    seeded trial still the same every time; with them, the six visual links."""
+    scenario = load_scenario("midfield")
+    hashes = []
+    for limbs in (True, False, False):
+        with Trial(scenario, seed=7, trial=3, limbs=limbs) as trial:
+            observations = play(trial, TICKS)
+            joints = {trial.world.client.getNumJoints(robot.body) for robot in trial.robots}
+            assert joints == ({6} if limbs else {0})
+            assert observations[-1].truth.ball.x_m != observations[0].truth.ball.x_m  # the ball was played
+            hashes.append(truth_hash(observations))
+    assert hashes[1] == hashes[2]

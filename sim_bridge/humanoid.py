@@ -61,7 +61,7 @@ JOINT = {link.name: index for index, link in enumerate(LINKS)}
 assert abs(_TORSO_MASS_KG + sum(link.mass_kg for link in LINKS) - ROBOT_MASS_KG) < 1e-9
 
 
-def build_humanoid(client, team: str, limbs: bool = False) -> int:
+def build_humanoid(client, team: str, limbs: bool) -> int:
     """Create one humanoid in ``client`` (a ``BulletClient``) and return its body id; without
     ``limbs``, the torso alone (the camera needs no head: its pose is computed, no image drawn).
 

@@ -73,9 +73,8 @@ class TrialRunner:
     def _play(self, number: int) -> bool:
         """Play trial ``number``; whether it reached an outcome (else it was aborted)."""
         options = self.options
-        with Trial(options.scenario, options.settings.seed, number, absent=options.absent,
-                   vision_noise=options.settings.vision_noise, first_tick=self.tick,
-                   limbs=options.settings.limbs) as trial, \
+        with Trial(options.scenario, options.settings.seed, number, absent=options.absent, first_tick=self.tick,
+                   vision_noise=options.settings.vision_noise, limbs=options.settings.limbs) as trial, \
                 self._recorder(number) as recorder:
             obs = trial.reset()
             self._emit(obs, number, recorder)

@@ -139,7 +139,7 @@ class World:
         self.client.changeDynamics(body, -1, restitution=0.1, lateralFriction=1.0)
         return body
 
-    def add_robot(self, team: str, limbs: bool = False) -> int:
+    def add_robot(self, team: str, limbs: bool) -> int:
         """Add a humanoid of ``team`` (with its visual ``limbs`` or not) and return its body id."""
         return humanoid.build_humanoid(self.client, team, limbs)
 

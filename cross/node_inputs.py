@@ -97,9 +97,9 @@ class Freshness:
         ``SILENT_S``), and: a newer tick than its key's last, an older one once the simulator's
         ticks went back since (a new bridge; or no simulator), or the same tick again (on the
         trigger input at most every ``DUPLICATE_GAP_S``: the simulator repeats its first tick
-        until every robot answered). Old ticks would otherwise overwrite a synchronised input's value of the tick it waits for
-        and reset a role as if the simulator had restarted; a flood of repeated ticks would force
-        steps."""
+        until every robot answered). Old ticks would otherwise overwrite a synchronised input's
+        value of the tick it waits for and reset a role as if the simulator had restarted; a flood
+        of repeated ticks would force steps."""
         clock = self.clock
         if tick < 0:
             return True

@@ -233,12 +233,12 @@ def test_a_watched_lockstep_match_streams_at_20_hz_shows_everything_and_plays_as
     assert len(finished.results) == 3 and (finished.results[0]["outcome"], finished.results[0]["t_outcome_s"]) \
         == ("goal", 11.6), finished.results
     # n snapshots over w seconds: n <= 20 w + 1.5 at the publisher (RateCap); the receiver's clock
-    # adds the links' jitter, which evens out over the whole match. How many there are follows how
-    # fast the machine plays the match (three trials take 2-4 s of wall time), so the lower bound
-    # is on the rate: at least half of 20 Hz, the pauses between trials included.
+    # adds the links' jitter to w, at most one snapshot's worth over a match that lasts only 1-4 s
+    # of wall time. How many there are follows how fast the machine plays the match, so the lower
+    # bound is on the rate: at least half of 20 Hz, the pauses between trials included.
     assert len(heard) > 10, len(heard)
-    rate_hz = (len(heard) - 1) / (heard[-1] - heard[0])
-    assert 10.0 <= rate_hz <= 20.5, (len(heard), heard[-1] - heard[0])
+    span = heard[-1] - heard[0]
+    assert 10.0 <= (len(heard) - 1) / span and len(heard) <= 20.0 * span + 1.5 + 1, (len(heard), span)
 
 
 def _feed(bus: Bus, stop: threading.Event, snapshots: threading.Event) -> None:

@@ -21,7 +21,7 @@ from qcbr.cases import CaseBase
 from qcbr.learned import learned
 
 COMPOSE = Path(__file__).resolve().parents[2] / "compose" / "match.toml"
-TRIALS = 10
+TRIALS = 12  # long enough for the kills below however fast the machine plays
 KILLS = 20  # the durability target of issue 15
 
 
@@ -77,7 +77,7 @@ def test_sigkilled_decision_processes_lose_no_retained_case(tmp_path) -> None:
                 if pid is not None:
                     os.kill(pid, signal.SIGKILL)
                     kills.append((robot, pid, len(seen[robot][-1][1])))  # retained cases it had
-                    next_kill = time.monotonic() + float(rng.uniform(2.0, 5.0))
+                    next_kill = time.monotonic() + float(rng.uniform(1.0, 3.0))
             time.sleep(0.05)
         stalled = not running.ended
         finished = running.finish(30.0)

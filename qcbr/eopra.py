@@ -166,7 +166,11 @@ def relation(
     if math.hypot(dx, dy) <= tol:
         return f"s_{sector(bt - at, m, tol)}"
     i = sector(math.atan2(dy, dx) - at, m, tol)
-    j = sector(math.atan2(-dy, -dx) - bt, m, tol)
+    # ay - by, not -dy: equal coordinates give +0.0 both ways, so the bearing from b is computed as
+    # relation(b, a) computes it (atan2(-0.0, x) is -pi where atan2(0.0, x) is pi, and a bearing
+    # tol from a ray would fall on either side), and the converse of a relation is exactly the
+    # relation reversed
+    j = sector(math.atan2(ay - by, ax - bx) - bt, m, tol)
     return f"{i}_{j}"
 
 

@@ -162,3 +162,11 @@ def test_bad_points():
         eopra.label((0.0, 0.0), (1.0, 1.0))
     with pytest.raises(QcbrError, match="target"):
         eopra.label((0.0, 0.0, 0.0), (float("nan"), 1.0))
+
+
+def test_converse_holds_on_a_ray_s_tolerance_with_equal_coordinates():
+    """Hypothesis's case: b straight behind a along equal y, a's heading exactly the tolerance off
+    the ray; the bearing from b is the same either way it is computed (no signed zero tells them
+    apart)."""
+    a, b = (1.0, 1e-9, 1e-9), (0.0, 1e-9, 0.0)
+    assert eopra.converse(eopra.relation(a, b)) == eopra.relation(b, a)

@@ -5,11 +5,16 @@ trial with every role a process of its own, of each tree started together, each 
 CPU per simulated second within a round; two launches of 25 processes on two cores crowd each
 other, so the absolute figures are higher than a launch's alone.
 
-    .venv/bin/python tests/processes/paired_launches.py --rounds 4 NAME=CLONE NAME=CLONE
+    .venv/bin/python tests/processes/paired_launches.py --rounds 4 [--alone] NAME=CLONE NAME=CLONE
 
-Each CLONE is a checkout that has ``experiment/bench.py``. Prints one JSON line per round and
-then the summary: per tree its rounds' CPU-s per simulated second, real-time factors and
-camera-to-command p95, and the per-round ratios of the second tree's CPU to the first's.
+With ``--alone`` each round plays the trees one after the other instead, each with the machine to
+itself: the figures a launch has alone, at the cost of the host's moment changing between them.
+
+Each CLONE is a checkout that has ``experiment/bench.py`` (or ``processes/bench.py``, where the
+baseline ``ca04711`` has the same ``play``). Prints one JSON line per round and then the
+summary: per tree its rounds' CPU-s per simulated second, real-time factors and
+camera-to-command p95, and the per-round ratios of the second tree's CPU and real-time factor
+to the first's.
 """
 
 from __future__ import annotations
@@ -24,32 +29,42 @@ import tempfile
 from pathlib import Path
 
 PYTHON = Path(__file__).resolve().parents[2] / ".venv" / "bin" / "python"
-PLAY = ("import json; from experiment.bench import play; figures = play(1, 0, False); "
+BENCHES = ("experiment", "processes")  # where a tree has its bench: today's, the baseline's
+PLAY = ("import json; from {}.bench import play; figures = play(1, 0, False); "
         "figures.pop('result'); print(json.dumps(figures))")
 
 
 def _tree(text: str) -> tuple[str, Path]:
     name, sep, path = text.partition("=")
-    if not sep or not name or not (Path(path) / "experiment" / "bench.py").is_file():
-        raise argparse.ArgumentTypeError(f"expected NAME=CLONE with CLONE/experiment/bench.py, got {text!r}")
+    if not sep or not name or not any((Path(path) / bench / "bench.py").is_file() for bench in BENCHES):
+        raise argparse.ArgumentTypeError("expected NAME=CLONE with CLONE/experiment/bench.py or "
+                                         f"CLONE/processes/bench.py, got {text!r}")
     return name, Path(path).resolve()
 
 
-def _round(trees: list[tuple[str, Path]], scratch: Path) -> dict[str, dict]:
-    """One bench trial of every tree, started together; each tree's figures."""
+def _round(trees: list[tuple[str, Path]], scratch: Path, alone: bool) -> dict[str, dict]:
+    """One bench trial of every tree, started together (or, ``alone``, one after the other); each
+    tree's figures."""
+    if alone:
+        return {name: figures for tree in trees for name, figures in _round([tree], scratch, False).items()}
     running = []
     for name, path in trees:
         tmp = scratch / name
         tmp.mkdir(exist_ok=True)
         env = dict(os.environ, PYTHONPATH=str(path), TMPDIR=str(tmp))
-        running.append((name, subprocess.Popen([str(PYTHON), "-c", PLAY], cwd=path, env=env, text=True,
-                                               stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)))
+        bench = next(bench for bench in BENCHES if (path / bench / "bench.py").is_file())
+        errors = (tmp / "stderr").open("w+")
+        running.append((name, errors, subprocess.Popen([str(PYTHON), "-c", PLAY.format(bench)], cwd=path, env=env,
+                                                       text=True, stdout=subprocess.PIPE, stderr=errors)))
     figures = {}
-    for name, proc in running:
+    for name, errors, proc in running:
         out, _ = proc.communicate()
         lines = out.strip().splitlines()
+        errors.seek(0)
+        last = errors.read().strip().splitlines()[-1:]
+        errors.close()
         if proc.returncode != 0 or not lines:
-            raise SystemExit(f"paired_launches: {name}'s bench trial failed (exit {proc.returncode})")
+            raise SystemExit(f"paired_launches: {name}'s bench trial failed (exit {proc.returncode}): {last}")
         played = json.loads(lines[-1])
         figures[name] = {"cpu_s_per_sim_s": played["cpu_s_per_sim_s"], "realtime_factor": played["realtime_factor"],
                          "p95_ms": played["camera_to_command_ms"]["p95"]}
@@ -59,6 +74,7 @@ def _round(trees: list[tuple[str, Path]], scratch: Path) -> dict[str, dict]:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--rounds", type=int, default=4, help="pairs of launches, one after the other (default 4)")
+    parser.add_argument("--alone", action="store_true", help="play the trees one after the other, not together")
     parser.add_argument("trees", nargs=2, type=_tree, metavar="NAME=CLONE")
     args = parser.parse_args(argv)
     if args.rounds < 1:
@@ -67,13 +83,14 @@ def main(argv: list[str] | None = None) -> int:
     rounds = []
     with tempfile.TemporaryDirectory(prefix="paired-launches-") as scratch:
         for index in range(args.rounds):
-            figures = _round(args.trees, Path(scratch))
+            figures = _round(args.trees, Path(scratch), args.alone)
             rounds.append(figures)
             print(json.dumps({"round": index, **figures}), flush=True)
     ratios = [round(r[second]["cpu_s_per_sim_s"] / r[first]["cpu_s_per_sim_s"], 3) for r in rounds]
+    speeds = [round(r[second]["realtime_factor"] / r[first]["realtime_factor"], 3) for r in rounds]
     summary = {name: {figure: [r[name][figure] for r in rounds] for figure in rounds[0][name]} for name, _ in args.trees}
-    print(json.dumps({**summary, f"cpu_{second}_over_{first}": ratios,
-                      "median_ratio": round(statistics.median(ratios), 3)}))
+    print(json.dumps({**summary, f"cpu_{second}_over_{first}": ratios, "median_ratio": round(statistics.median(ratios), 3),
+                      f"realtime_{second}_over_{first}": speeds, "median_speed_ratio": round(statistics.median(speeds), 3)}))
     return 0
 
 

@@ -5,10 +5,11 @@ trial with every role a process of its own, of each tree started together, each 
 CPU per simulated second within a round; two launches of 25 processes on two cores crowd each
 other, so the absolute figures are higher than a launch's alone.
 
-    .venv/bin/python tests/processes/paired_launches.py --rounds 4 [--alone] NAME=CLONE NAME=CLONE
+    .venv/bin/python tests/processes/paired_launches.py --rounds 4 [--alone] [--single-process] NAME=CLONE NAME=CLONE
 
 With ``--alone`` each round plays the trees one after the other instead, each with the machine to
 itself: the figures a launch has alone, at the cost of the host's moment changing between them.
+``--single-process`` plays the bench's single-process trial (``play(1, 0, True)``) instead.
 
 Each CLONE is a checkout that has ``experiment/bench.py`` (or ``processes/bench.py``, where the
 baseline ``ca04711`` has the same ``play``). Prints one JSON line per round and then the
@@ -30,7 +31,7 @@ from pathlib import Path
 
 PYTHON = Path(__file__).resolve().parents[2] / ".venv" / "bin" / "python"
 BENCHES = ("experiment", "processes")  # where a tree has its bench: today's, the baseline's
-PLAY = ("import json; from {}.bench import play; figures = play(1, 0, False); "
+PLAY = ("import json; from {}.bench import play; figures = play(1, 0, {}); "
         "figures.pop('result'); print(json.dumps(figures))")
 
 
@@ -42,11 +43,12 @@ def _tree(text: str) -> tuple[str, Path]:
     return name, Path(path).resolve()
 
 
-def _round(trees: list[tuple[str, Path]], scratch: Path, alone: bool) -> dict[str, dict]:
+def _round(trees: list[tuple[str, Path]], scratch: Path, alone: bool, single_process: bool) -> dict[str, dict]:
     """One bench trial of every tree, started together (or, ``alone``, one after the other); each
     tree's figures."""
     if alone:
-        return {name: figures for tree in trees for name, figures in _round([tree], scratch, False).items()}
+        return {name: figures for tree in trees
+                for name, figures in _round([tree], scratch, False, single_process).items()}
     running = []
     for name, path in trees:
         tmp = scratch / name
@@ -54,7 +56,7 @@ def _round(trees: list[tuple[str, Path]], scratch: Path, alone: bool) -> dict[st
         env = dict(os.environ, PYTHONPATH=str(path), TMPDIR=str(tmp))
         bench = next(bench for bench in BENCHES if (path / bench / "bench.py").is_file())
         errors = (tmp / "stderr").open("w+")
-        running.append((name, errors, subprocess.Popen([str(PYTHON), "-c", PLAY.format(bench)], cwd=path, env=env,
+        running.append((name, errors, subprocess.Popen([str(PYTHON), "-c", PLAY.format(bench, single_process)], cwd=path, env=env,
                                                        text=True, stdout=subprocess.PIPE, stderr=errors)))
     figures = {}
     for name, errors, proc in running:
@@ -75,6 +77,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--rounds", type=int, default=4, help="pairs of launches, one after the other (default 4)")
     parser.add_argument("--alone", action="store_true", help="play the trees one after the other, not together")
+    parser.add_argument("--single-process", action="store_true", help="the bench's single-process trial instead")
     parser.add_argument("trees", nargs=2, type=_tree, metavar="NAME=CLONE")
     args = parser.parse_args(argv)
     if args.rounds < 1:
@@ -83,7 +86,7 @@ def main(argv: list[str] | None = None) -> int:
     rounds = []
     with tempfile.TemporaryDirectory(prefix="paired-launches-") as scratch:
         for index in range(args.rounds):
-            figures = _round(args.trees, Path(scratch), args.alone)
+            figures = _round(args.trees, Path(scratch), args.alone, args.single_process)
             rounds.append(figures)
             print(json.dumps({"round": index, **figures}), flush=True)
     ratios = [round(r[second]["cpu_s_per_sim_s"] / r[first]["cpu_s_per_sim_s"], 3) for r in rounds]

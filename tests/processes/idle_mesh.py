@@ -48,9 +48,11 @@ def _cpu_s(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-def _established_links() -> int:
+def _tcp_connections() -> int:
+    """The machine's established TCP connections (the mesh's, with nothing else running): both
+    ends of each are sockets of this machine."""
     lines = Path("/proc/net/tcp").read_text().splitlines()[1:]
-    return sum(1 for line in lines if line.split()[3] == "01") // 2  # both ends of each are on this machine
+    return sum(1 for line in lines if line.split()[3] == "01") // 2
 
 
 def _session(mode: str, listen: str, connect: str, lease_s: float) -> subprocess.Popen:
@@ -73,7 +75,7 @@ def measure(peers: int, lease_s: float, hold_s: float) -> dict:
         before, started = sum(_cpu_s(s.pid) for s in sessions), time.monotonic()
         time.sleep(hold_s)
         used, held = sum(_cpu_s(s.pid) for s in sessions) - before, time.monotonic() - started
-        return {"cpu_s_per_wall_s": round(used / held, 4), "tcp_connections": _established_links()}
+        return {"cpu_s_per_wall_s": round(used / held, 4), "tcp_connections": _tcp_connections()}
     finally:
         for session in sessions:
             session.stdin.close()

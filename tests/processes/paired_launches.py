@@ -5,10 +5,13 @@ trial with every role a process of its own, of each tree started together, each 
 CPU per simulated second within a round; two launches of 25 processes on two cores crowd each
 other, so the absolute figures are higher than a launch's alone.
 
-    .venv/bin/python tests/processes/paired_launches.py --rounds 4 [--alone] [--single-process] NAME=CLONE NAME=CLONE
+    .venv/bin/python tests/processes/paired_launches.py --rounds 4 [--alone] [--single-process] \\
+        NAME=CLONE NAME=CLONE
 
 With ``--alone`` each round plays the trees one after the other instead, each with the machine to
 itself: the figures a launch has alone, at the cost of the host's moment changing between them.
+The order alternates from round to round: a tree played against itself this way, eight rounds
+always in the same order, played the second time 1.196× faster at the median.
 ``--single-process`` plays the bench's single-process trial (``play(1, 0, True)``) instead.
 
 Each CLONE is a checkout that has ``experiment/bench.py`` (or ``processes/bench.py``, where the
@@ -35,29 +38,31 @@ PLAY = ("import json; from {}.bench import play; figures = play(1, 0, {}); "
         "figures.pop('result'); print(json.dumps(figures))")
 
 
-def _tree(text: str) -> tuple[str, Path]:
+def _tree(text: str) -> tuple[str, Path, str]:
+    """``NAME=CLONE``: the name, the clone, and the package its bench is in."""
     name, sep, path = text.partition("=")
-    if not sep or not name or not any((Path(path) / bench / "bench.py").is_file() for bench in BENCHES):
+    bench = next((bench for bench in BENCHES if (Path(path) / bench / "bench.py").is_file()), None)
+    if not sep or not name or bench is None:
         raise argparse.ArgumentTypeError("expected NAME=CLONE with CLONE/experiment/bench.py or "
                                          f"CLONE/processes/bench.py, got {text!r}")
-    return name, Path(path).resolve()
+    return name, Path(path).resolve(), bench
 
 
-def _round(trees: list[tuple[str, Path]], scratch: Path, alone: bool, single_process: bool) -> dict[str, dict]:
+def _round(trees: list[tuple[str, Path, str]], scratch: Path, alone: bool, single_process: bool) -> dict[str, dict]:
     """One bench trial of every tree, started together (or, ``alone``, one after the other); each
     tree's figures."""
     if alone:
         return {name: figures for tree in trees
                 for name, figures in _round([tree], scratch, False, single_process).items()}
     running = []
-    for name, path in trees:
+    for name, path, bench in trees:
         tmp = scratch / name
         tmp.mkdir(exist_ok=True)
         env = dict(os.environ, PYTHONPATH=str(path), TMPDIR=str(tmp))
-        bench = next(bench for bench in BENCHES if (path / bench / "bench.py").is_file())
         errors = (tmp / "stderr").open("w+")
-        running.append((name, errors, subprocess.Popen([str(PYTHON), "-c", PLAY.format(bench, single_process)], cwd=path, env=env,
-                                                       text=True, stdout=subprocess.PIPE, stderr=errors)))
+        play = [str(PYTHON), "-c", PLAY.format(bench, single_process)]
+        running.append((name, errors, subprocess.Popen(play, cwd=path, env=env, text=True,
+                                                       stdout=subprocess.PIPE, stderr=errors)))
     figures = {}
     for name, errors, proc in running:
         out, _ = proc.communicate()
@@ -82,16 +87,17 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.rounds < 1:
         parser.error(f"--rounds: expected at least 1, got {args.rounds}")
-    (first, _), (second, _) = args.trees
+    (first, *_), (second, *_) = args.trees
     rounds = []
     with tempfile.TemporaryDirectory(prefix="paired-launches-") as scratch:
         for index in range(args.rounds):
-            figures = _round(args.trees, Path(scratch), args.alone, args.single_process)
+            order = args.trees[::-1] if args.alone and index % 2 else args.trees
+            figures = _round(order, Path(scratch), args.alone, args.single_process)
             rounds.append(figures)
             print(json.dumps({"round": index, **figures}), flush=True)
     ratios = [round(r[second]["cpu_s_per_sim_s"] / r[first]["cpu_s_per_sim_s"], 3) for r in rounds]
     speeds = [round(r[second]["realtime_factor"] / r[first]["realtime_factor"], 3) for r in rounds]
-    summary = {name: {figure: [r[name][figure] for r in rounds] for figure in rounds[0][name]} for name, _ in args.trees}
+    summary = {name: {figure: [r[name][figure] for r in rounds] for figure in rounds[0][name]} for name, *_ in args.trees}
     print(json.dumps({**summary, f"cpu_{second}_over_{first}": ratios, "median_ratio": round(statistics.median(ratios), 3),
                       f"realtime_{second}_over_{first}": speeds, "median_speed_ratio": round(statistics.median(speeds), 3)}))
     return 0

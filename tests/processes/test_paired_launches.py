@@ -29,6 +29,17 @@ def test_one_round_plays_both_trees_at_once_and_prints_their_ratio() -> None:
     assert summary["cpu_b_over_a"] == [round(ratio, 3)]
 
 
+def test_alone_the_trees_play_in_turns_and_the_speed_ratio_is_printed() -> None:
+    done = subprocess.run([sys.executable, str(SCRIPT), "--rounds", "2", "--alone", "--single-process",
+                           f"a={REPO}", f"b={REPO}"], capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
+    *rounds, summary = (json.loads(line) for line in done.stdout.splitlines()[-3:])
+    assert [list(r) for r in rounds] == [["round", "a", "b"], ["round", "b", "a"]]  # the order of play
+    for index, played in enumerate(rounds):
+        speed = played["b"]["realtime_factor"] / played["a"]["realtime_factor"]
+        assert summary["realtime_b_over_a"][index] == round(speed, 3)
+
+
 @pytest.mark.parametrize("argv, named", [
     (["a=/nonexistent", f"b={REPO}"], "a=/nonexistent"),
     ([f"{REPO}", f"b={REPO}"], str(REPO)),

@@ -94,6 +94,10 @@ def main() -> None:
     parser.add_argument("--lease-s", type=float, action="append", help="a lease to measure, repeatable "
                         "(default: 1.5 and 10)")
     args = parser.parse_args()
+    for name, value in (("--peers", args.peers), ("--hold-s", args.hold_s), ("--rounds", args.rounds),
+                        *(("--lease-s", lease) for lease in args.lease_s or [])):
+        if not value > 0:
+            parser.error(f"{name}: expected a number above 0, got {value}")
     leases = args.lease_s or [1.5, 10.0]
     figures: dict[str, dict] = {str(lease): {"cpu_s_per_wall_s": [], "tcp_connections": []} for lease in leases}
     for round_ in range(args.rounds):

@@ -57,7 +57,9 @@ def _keep_screenshot(browser: Chromium, path) -> None:
 @pytest.mark.timeout(300)
 def test_the_page_draws_a_live_seeded_match_where_the_truth_says_and_explains_its_case(tmp_path):
     heard: deque[bytes] = deque(maxlen=20_000)
-    sets = ["trials=1", "sim.seed=1", "run.mode=realtime", f'run.folder="{tmp_path / "runs"}"']
+    # trial after trial until the test stops it: one trial (11.6 s of realtime) can end before a
+    # browser on a loaded host has drawn a hundred frames, and then the stream ends with it
+    sets = ["trials=0", "sim.seed=1", "run.mode=realtime", f'run.folder="{tmp_path / "runs"}"']
     with launch(ROOT / "compose" / "match.toml", sets, single_process=True, stop_signal=signal.SIGTERM) as match:
         match.session.declare_subscriber(keys.SIM_TRUTH, lambda s: heard.append(s.payload.to_bytes()))
         with viewer("--listen", "127.0.0.1:0", "--zenoh-connect", match.hub, timeout_s=60) as (_, url):
@@ -70,10 +72,13 @@ def test_the_page_draws_a_live_seeded_match_where_the_truth_says_and_explains_it
             finally:
                 browser.close()
     decoder = Decoder()
-    truths = {t.tick: t for t in (decoder.decode(keys.SIM_TRUTH, p, Truth) for p in heard) if t is not None}
-    tick = drawn["truth"]["tick"]
-    assert tick in truths, f"the page drew tick {tick}, which the test never heard"
-    _assert_drawn_where(drawn, truths[tick])
+    # every trial counts its ticks from 0 again: the stamp tells the trials apart (to within the
+    # page's float64, which holds a stamp in nanoseconds to a few hundred)
+    tick, stamp_ns = drawn["truth"]["tick"], drawn["truth"]["stamp_ns"]
+    truths = [t for t in (decoder.decode(keys.SIM_TRUTH, p, Truth) for p in heard)
+              if t is not None and t.tick == tick and abs(t.stamp_ns - stamp_ns) < 1_000]
+    assert len(truths) == 1, f"the page drew tick {tick} at {stamp_ns}, which the test heard {len(truths)} times"
+    _assert_drawn_where(drawn, truths[0])
     assert {c["team"] for c in drawn["coordinators"]} >= {"blue"}, drawn["coordinators"]
     assert len(drawn["cones"]) == 4
     case = drawn["cases"][0]

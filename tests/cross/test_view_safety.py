@@ -49,7 +49,8 @@ def test_the_viewer_puts_nothing_on_the_network_it_watches(tmp_path):
     relayed: set[tuple[str, bytes]] = set()
     inbox: queue.SimpleQueue = queue.SimpleQueue()
     stop = threading.Event()
-    sets = ["trials=1", "sim.seed=1", "run.mode=realtime", f'run.folder="{tmp_path / "runs"}"']
+    # trial after trial until the test stops it, so that the stream outlasts a slow viewer's start
+    sets = ["trials=0", "sim.seed=1", "run.mode=realtime", f'run.folder="{tmp_path / "runs"}"']
     with launch(ROOT / "compose" / "match.toml", sets, single_process=True, stop_signal=signal.SIGTERM) as match, \
             open_session(SessionConfig(mode="router", listen=[hub], connect=[])) as router, \
             open_session(SessionConfig(mode="client", listen=[], connect=[hub])) as relay:

@@ -32,6 +32,7 @@ from sim_bridge.results_stream import take_stdout_for_results
 from sim_bridge.scenario import load_scenario
 from sim_bridge.standin import chase
 from sim_bridge.trial import Trial
+from sim_bridge.world import connect
 
 SCENARIO = "midfield"
 PHYSICS_SIM_S = 120.0
@@ -43,15 +44,19 @@ def physics_realtime_factor(sim_s: float = PHYSICS_SIM_S, seed: int = 0) -> floa
     """Simulated over wall seconds of trials played in-process until ``sim_s`` are simulated."""
     scenario = load_scenario(SCENARIO)
     simulated, wall, number = 0.0, 0.0, 0
-    while simulated < sim_s:
-        start = time.perf_counter()
-        with Trial(scenario, seed, number) as trial:
-            obs = trial.reset()
-            while trial.outcome is None:
-                obs = trial.step({key: chase(camera) for key, camera in obs.cameras.items()}, {})
-        wall += time.perf_counter() - start
-        simulated += obs.sim_time_s
-        number += 1
+    physics = connect()  # one client for every trial, as the trial runner keeps
+    try:
+        while simulated < sim_s:
+            start = time.perf_counter()
+            with Trial(scenario, seed, number, physics=physics) as trial:
+                obs = trial.reset()
+                while trial.outcome is None:
+                    obs = trial.step({key: chase(camera) for key, camera in obs.cameras.items()}, {})
+            wall += time.perf_counter() - start
+            simulated += obs.sim_time_s
+            number += 1
+    finally:
+        physics.disconnect()
     return simulated / wall
 
 

@@ -37,7 +37,7 @@ from sim_bridge.proprioception import Proprioception
 from sim_bridge.referee import Outcome, TrialReferee
 from sim_bridge.robot import SimRobot
 from sim_bridge.scenario import Placement, Scenario
-from sim_bridge.world import BallSample, World
+from sim_bridge.world import BallSample, Client, World
 
 IDLE = Command()
 GOALPOST_AIM_Z_M = 0.3  # rays aim below the camera and above the ball
@@ -70,13 +70,16 @@ class Trial:
     ``first_tick`` numbers this trial's first observation (the bridge counts ticks across
     trials); ``absent`` lists robots (``"red/1"``) left out of the world; ``vision_noise`` scales
     the camera's noise; ``perception`` is the profile (default: the scenario's, at its scale);
-    ``limbs``: the humanoids' visual limbs, posed every tick (:mod:`sim_bridge.humanoid`).
+    ``limbs``: the humanoids' visual limbs, posed every tick (:mod:`sim_bridge.humanoid`);
+    ``physics``: a physics client to build the world on (one kept across a launch's trials), or
+    None for one of the trial's own.
     """
 
     def __init__(self, scenario: Scenario, seed: int, trial: int, *, absent: frozenset[str] = frozenset(),
                  vision_noise: float = 1.0, first_tick: int = 0, perception: Perception | None = None,
-                 limbs: bool = False) -> None:
+                 limbs: bool = False, physics: Client | None = None) -> None:
         self.scenario = scenario
+        self.physics = physics
         self.limbs = limbs
         self.perception = resolve(scenario.perception, scenario.perception_scale) if perception is None else perception
         self.seed = seed
@@ -116,7 +119,7 @@ class Trial:
     def reset(self) -> Observation:
         """Build the world, place robots and ball with this trial's perturbation, start the clock."""
         self.close()
-        self.world = world = World()
+        self.world = world = World(self.physics)
         scenario = self.scenario
         perturb = scenario.perturbation
         placement_rng = np.random.default_rng(seed_sequence(self.seed, self.trial))

@@ -36,6 +36,7 @@ from sim_bridge.recording import Header, TruthRecorder, recording_path
 from sim_bridge.settings import Options
 from sim_bridge.transport import Bridge
 from sim_bridge.trial import Observation, Trial
+from sim_bridge.world import Client, connect
 
 _STARTUP_REPUBLISH_S = 0.25
 _MISSES_LOGGED_IN_FULL = 10
@@ -64,17 +65,22 @@ class TrialRunner:
             _log.info("resuming at trial %d, tick %d (%s)", saved.next_trial, saved.tick, progress)
             first, self.tick = saved.next_trial, saved.tick
         trials = itertools.count(first) if end is None else range(first, end)
-        for trial in trials:
-            if self.shutdown:
-                return
-            if self._play(trial) and progress is not None:
-                save_progress(progress, Progress(next_trial=trial + 1, tick=self.tick))
+        physics = connect()  # one physics client for every trial: each trial's world empties it first
+        try:
+            for trial in trials:
+                if self.shutdown:
+                    return
+                if self._play(trial, physics) and progress is not None:
+                    save_progress(progress, Progress(next_trial=trial + 1, tick=self.tick))
+        finally:
+            physics.disconnect()
 
-    def _play(self, number: int) -> bool:
-        """Play trial ``number``; whether it reached an outcome (else it was aborted)."""
+    def _play(self, number: int, physics: Client) -> bool:
+        """Play trial ``number`` on ``physics``; whether it reached an outcome (else it was aborted)."""
         options = self.options
         with Trial(options.scenario, options.settings.seed, number, absent=options.absent, first_tick=self.tick,
-                   vision_noise=options.settings.vision_noise, limbs=options.settings.limbs) as trial, \
+                   vision_noise=options.settings.vision_noise, limbs=options.settings.limbs,
+                   physics=physics) as trial, \
                 self._recorder(number) as recorder:
             obs = trial.reset()
             self._emit(obs, number, recorder)

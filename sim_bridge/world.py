@@ -52,6 +52,12 @@ class Client:
         return bound
 
 
+def connect() -> Client:
+    """A new physics client without a GUI (``pybullet.DIRECT``), closed by ``disconnect()``."""
+    with stdout_to_stderr():
+        return Client(pybullet.connect(pybullet.DIRECT))
+
+
 class Goalpost(NamedTuple):
     """A post as the camera reports it: ``side`` +1 is the left post seen from the field centre."""
 
@@ -81,9 +87,18 @@ def goalpost_positions() -> list[tuple[float, float, int]]:
 class World:
     """A field with two goals and a ball; robots are added with :meth:`add_robot`."""
 
-    def __init__(self) -> None:
-        with stdout_to_stderr():
-            self.client = client = Client(pybullet.connect(pybullet.DIRECT))
+    def __init__(self, client: Client | None = None) -> None:
+        """A world on a new physics client of its own, or on ``client`` emptied first
+        (``resetSimulation``), which the world leaves open: a world built on a used client plays
+        exactly as on a new one (tests/sim_bridge/test_world.py), and emptying one costs a
+        fraction of a millisecond where connecting and disconnecting cost tens, a tenth of a
+        short trial's play."""
+        self._owns_client = client is None
+        if client is None:
+            client = connect()
+        else:
+            client.resetSimulation()
+        self.client = client
         client.setGravity(0, 0, -GRAVITY_MPS2)
         client.setTimeStep(1.0 / PHYSICS_HZ)
         # fixed solver settings: the trajectory must not depend on anything but the inputs
@@ -103,8 +118,9 @@ class World:
         )
 
     def close(self) -> None:
-        """Disconnect the physics client."""
-        self.client.disconnect()
+        """Disconnect the physics client, if it is the world's own."""
+        if self._owns_client:
+            self.client.disconnect()
 
     def __enter__(self) -> World:
         return self

@@ -7,6 +7,7 @@ from sim_helpers import play, truth_hash
 from cross.messages import Command
 from sim_bridge.scenario import load_scenario
 from sim_bridge.trial import Trial
+from sim_bridge.world import connect
 
 TICKS = 300  # 15 s of play
 
@@ -72,3 +73,23 @@ def test_without_limbs_a_humanoid_is_its_torso_and_the_trial_plays_as_seeded():
             assert observations[-1].truth.ball.x_m != observations[0].truth.ball.x_m  # the ball was played
             hashes.append(truth_hash(observations))
     assert hashes[1] == hashes[2]
+
+
+def test_a_trial_on_a_physics_client_kept_from_other_trials_plays_bit_for_bit_as_on_a_new_one():
+    """The trial runner builds every trial's world on one client (``World(client)`` empties it):
+    what the trials before left there, another scenario, limbs, a ball in motion, must not count."""
+    midfield, wing = load_scenario("midfield"), load_scenario("wing")
+    fresh = {}
+    for limbs in (False, True):
+        with Trial(midfield, seed=7, trial=3, limbs=limbs) as trial:
+            fresh[limbs] = truth_hash(play(trial, TICKS))
+    physics = connect()
+    try:
+        with Trial(wing, seed=2, trial=1, limbs=True, physics=physics) as before:
+            play(before, 40)  # stopped mid-play: bodies, contacts and a moving ball left behind
+        for limbs in (False, True, False):
+            with Trial(midfield, seed=7, trial=3, limbs=limbs, physics=physics) as trial:
+                assert truth_hash(play(trial, TICKS)) == fresh[limbs], f"limbs={limbs}"
+        assert physics.getNumBodies() > 0, "the trial's world left its client open, for the next trial"
+    finally:
+        physics.disconnect()

@@ -12,6 +12,7 @@ its own. In a single-process launch this halves the messages the shell hands ove
 
 from __future__ import annotations
 
+from collections.abc import Sized
 from typing import Protocol
 
 from cross import keys
@@ -128,10 +129,11 @@ def reads_referee(spec: Input) -> bool:
 
 
 class Reader(Protocol):
-    """What a shared input counts in each node that reads it."""
+    """What a shared input counts in each node that reads it, and sees of its waiting steps."""
 
     inputs: int
     refused: int
+    pending: Sized  # the steps it has yet to take
 
 
 class SharedInputs:
@@ -165,10 +167,11 @@ class SharedInputs:
                 return
             if heard is not None:
                 heard(msg, now)
+            push(key, msg)
             for reader in readers:
                 reader.inputs += 1
-            push(key, msg)
-            received.update(readers)
+                if reader.pending:  # a step of it may wait for this input
+                    received.add(reader)
 
         return receive
 

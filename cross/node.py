@@ -261,7 +261,8 @@ class NodeLoop:
     """The roles of one process on its bus, in one thread: the shell's loop, a turn at a time.
 
     A node is polled when it received its trigger, or any input while a step of it waits, or when
-    the time it asked for has come, in the order of ``roles``: with many roles in one process, most have nothing to do at any moment.
+    the time it asked for has come, in the order of ``roles``: with many roles in one process,
+    most have nothing to do at any moment.
     Another part of the process (the simulator's bridge) subscribes and publishes on the same bus
     and waits by turning this loop, so the roles step whenever it waits.
     """

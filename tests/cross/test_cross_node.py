@@ -438,3 +438,56 @@ def test_after_a_silence_the_simulator_s_ticks_move_the_clock_on():
     send(400, "imu")  # the link back
     send(400)
     assert [p.tick for p in pongs] == [200 + FUTURE_TICKS, 400] and loop.nodes[0].refused == 1
+
+
+class _PingImuHint(msgspec.Struct):
+    tick: int
+    ping: Pose
+    imu: Imu | None
+    hint: Pose | None
+
+
+def test_a_node_is_polled_on_its_trigger_or_while_its_step_waits_not_on_every_input(monkeypatch):
+    import cross.node
+    from cross.codec import Decoder
+    from cross.node import NodeLoop
+    from cross.role import same_tick
+
+    monkeypatch.setattr(cross.node, "IDLE_WAKE_S", 60.0)  # no poll by the clock while the test runs
+    ctx = RoleContext(team="blue", robot=1)
+    role = echo(ctx)
+    hint_key = keys.data_key("blue", 1, "echo", "hint")
+    waiting = Role(name=role.name, step=lambda inputs: role.step(inputs), reads=_PingImuHint, trigger=role.trigger,
+                   inputs={**role.inputs, "imu": same_tick(keys.sim_key("blue", 1, "imu"), Imu, deadline_s=30.0),
+                           "hint": Input(hint_key, Pose)},
+                   outputs=role.outputs)
+    bus = Bus(None)
+    loop = NodeLoop(bus, [(ctx, waiting)])
+    node = loop.nodes[0]
+    polls: list[float] = []
+    poll = node.poll
+    monkeypatch.setattr(node, "poll", lambda now: polls.append(now) or poll(now))
+    pongs: list[Pose] = []
+    bus.subscribe(PONG, Pose, lambda key, msg, now: pongs.append(msg), Decoder())
+    ping, imu, hint = bus.publisher(PING, Pose), bus.publisher(keys.sim_key("blue", 1, "imu"), Imu), \
+        bus.publisher(hint_key, Pose)
+
+    def turns() -> None:
+        for _ in range(3):
+            loop.turn(time.monotonic())
+
+    turns()  # the first look, by the clock
+    ping.put(Pose(tick=0, x_m=0.0, y_m=0.0, theta_rad=0.0))
+    turns()
+    assert len(polls) == 2 and pongs == []  # the trigger polled the node; its step waits for the IMU
+    imu.put(Imu(tick=0, yaw_rad=0.0, gyro_z_rps=0.0))
+    turns()
+    assert len(polls) == 3 and [p.tick for p in pongs] == [0]  # the input a step waited for
+    inputs = node.inputs
+    imu.put(Imu(tick=1, yaw_rad=0.0, gyro_z_rps=0.0))
+    hint.put(Pose(tick=1, x_m=0.0, y_m=0.0, theta_rad=0.0))
+    turns()
+    assert node.inputs == inputs + 2 and len(polls) == 3  # taken in; no step waits, so no poll
+    ping.put(Pose(tick=1, x_m=0.0, y_m=0.0, theta_rad=0.0))
+    turns()
+    assert len(polls) == 4 and [p.tick for p in pongs] == [0, 1]

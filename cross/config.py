@@ -176,6 +176,9 @@ def validated(cfg: SessionConfig, origin: str) -> SessionConfig:
 
 #: NumPy picks its vector code by the CPU at import, and its AVX-512 versions of the
 #: transcendental functions round differently from the AVX2 ones, so a seeded trial played on an
-#: AVX-512 machine ended otherwise than on an AVX2 one. Held at AVX2 (X86_V3), the children compute
-#: the same numbers on every x86-64 machine that has it.
-NUMERIC_ENV = {"NPY_DISABLE_CPU_FEATURES": "X86_V4 AVX512_ICL AVX512_SPR"}
+#: AVX-512 machine ended otherwise than on an AVX2 one. The OpenBLAS that NumPy's wheels bundle
+#: (its matrix products and LAPACK) picks its kernels by the CPU at load as well: on an Ice Lake
+#: host its SkylakeX kernels ended 4 of the 20 frozen trials otherwise than its Haswell ones.
+#: Held at AVX2 (X86_V3, Haswell), the children compute the same numbers on every x86-64 machine
+#: that has it.
+NUMERIC_ENV = {"NPY_DISABLE_CPU_FEATURES": "X86_V4 AVX512_ICL AVX512_SPR", "OPENBLAS_CORETYPE": "Haswell"}

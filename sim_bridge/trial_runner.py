@@ -78,10 +78,7 @@ class TrialRunner:
     def _play(self, number: int, physics: Client) -> bool:
         """Play trial ``number`` on ``physics``; whether it reached an outcome (else it was aborted)."""
         options = self.options
-        with Trial(options.scenario, options.settings.seed, number, absent=options.absent, first_tick=self.tick,
-                   vision_noise=options.settings.vision_noise, limbs=options.settings.limbs,
-                   physics=physics) as trial, \
-                self._recorder(number) as recorder:
+        with self._trial(number, physics) as trial, self._recorder(number) as recorder:
             obs = trial.reset()
             self._emit(obs, number, recorder)
             if not self.started:
@@ -116,6 +113,11 @@ class TrialRunner:
             if recorder is not None:
                 recorder.outcome(trial.outcome.kind, trial.outcome.t_s)
             return True
+
+    def _trial(self, number: int, physics: Client) -> Trial:
+        options = self.options
+        return Trial(options.scenario, options.settings.seed, number, absent=options.absent, first_tick=self.tick,
+                     vision_noise=options.settings.vision_noise, limbs=options.settings.limbs, physics=physics)
 
     def _recorder(self, number: int) -> TruthRecorder | contextlib.nullcontext[None]:
         options = self.options

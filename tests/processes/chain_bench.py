@@ -13,6 +13,10 @@ every play's total beside it, because the machine is shared. ``--param`` gives e
 roles a parameter (a TOML value), as a compose file's ``[params]`` would, e.g.
 ``--param adaptive=false`` for localization with a fixed particle count.
 
+``--polls`` also counts the shell's looks at a node (``_Node.poll``) and the steps they take, per
+tick (``polls_per_tick``, ``steps_per_tick``); the counting costs time, so take the timings
+without it.
+
 ``--steady`` leaves out the heartbeats, whose number follows the wall clock (one per role every
 0.25 s), so that what the play executes depends on its inputs alone: the instruction count of
 ``PYTHONHASHSEED=0 valgrind --tool=callgrind .venv/bin/python tests/processes/chain_bench.py
@@ -80,15 +84,31 @@ def _without_heartbeats() -> None:
     sim_bridge.transport.HEARTBEAT_PERIOD_S = math.inf
 
 
+def _counting_polls() -> collections.Counter:
+    """Counts every poll of a node and every step it takes, from now on."""
+    import cross.node
+
+    counts: collections.Counter = collections.Counter()
+    for name in ("poll", "_step"):
+        def counted(self, *args, _name=name, _original=getattr(cross.node._Node, name)):
+            counts[_name] += 1
+            return _original(self, *args)
+
+        setattr(cross.node._Node, name, counted)
+    return counts
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--repeat", type=int, default=3, help="plays; the fastest is reported (default 3)")
     parser.add_argument("--param", action="append", default=[], help="KEY=VALUE for every role, repeatable")
     parser.add_argument("--steady", action="store_true", help="no heartbeats (for instruction counts)")
+    parser.add_argument("--polls", action="store_true", help="count the shell's polls and steps per tick")
     parser.add_argument("--limbs", action="store_true", help="the humanoids with their visual limbs (sim.limbs)")
     args = parser.parse_args()
     if args.steady:
         _without_heartbeats()
+    counts = _counting_polls() if args.polls else None
     params = {key: toml_value(value) for key, _, value in (item.partition("=") for item in args.param)}
     if args.repeat < 1:
         print("error: --repeat: expected at least 1", file=sys.stderr)
@@ -96,8 +116,12 @@ def main() -> int:
     plays = [play_once(params, args.limbs) for _ in range(args.repeat)]
     ticks, wall, parts, outcome = min(plays, key=lambda play: play[1] / play[0])
     ms_per_tick = 1000 * wall / ticks
+    polls = {} if counts is None else {
+        "polls_per_tick": round(counts["poll"] / sum(t for t, _, _, _ in plays), 2),
+        "steps_per_tick": round(counts["_step"] / sum(t for t, _, _, _ in plays), 2),
+    }
     print(json.dumps({
-        "ticks": ticks, "outcome": outcome, "ms_per_tick": round(ms_per_tick, 3),
+        **polls, "ticks": ticks, "outcome": outcome, "ms_per_tick": round(ms_per_tick, 3),
         "realtime_factor": round(1000 * CONTROL_DT_S / ms_per_tick, 2),
         "parts_ms_per_tick": {part: round(1000 * s / ticks, 3) for part, s in sorted(parts.items(), key=lambda kv: -kv[1])},
         "plays_ms_per_tick": [round(1000 * w / t, 3) for t, w, _, _ in plays],

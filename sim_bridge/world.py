@@ -90,9 +90,9 @@ class World:
     def __init__(self, client: Client | None = None) -> None:
         """A world on a new physics client of its own, or on ``client`` emptied first
         (``resetSimulation``), which the world leaves open: a world built on a used client plays
-        exactly as on a new one (tests/sim_bridge/test_world.py), and emptying one costs a
-        fraction of a millisecond where connecting and disconnecting cost tens, a tenth of a
-        short trial's play."""
+        exactly as on a new one (tests/sim_bridge/test_trial.py), and a trial's start on a kept
+        client costs about a quarter of its start on a new one, tens of milliseconds less
+        (tests/processes/world_build_probe.py)."""
         self._owns_client = client is None
         if client is None:
             client = connect()

@@ -3,23 +3,15 @@ shell does in a real play of the bench's trial: the roles' own steps in a real P
 
 from __future__ import annotations
 
-import json
-import subprocess
-import sys
 from pathlib import Path
+
+from script_run import figures, refusal
 
 SCRIPT = Path(__file__).with_name("chain_bench.py")
 
 
-def _bench(*flags: str) -> dict:
-    done = subprocess.run([sys.executable, str(SCRIPT), "--repeat", "1", "--steady", *flags],
-                          capture_output=True, text=True, timeout=300)
-    assert done.returncode == 0, done.stderr[-2000:]
-    return json.loads(done.stdout.splitlines()[-1])
-
-
 def test_the_shell_looks_at_a_node_about_once_a_step_and_counting_changes_no_play() -> None:
-    counted, plain = _bench("--polls"), _bench()
+    counted, plain = (figures(SCRIPT, "--repeat", "1", "--steady", *flags, timeout=300) for flags in (["--polls"], []))
     assert "polls_per_tick" not in plain
     assert (counted["ticks"], counted["outcome"]) == (plain["ticks"], plain["outcome"])
     # four robots' six roles each step once a tick; a shell that polled every node on every input
@@ -29,5 +21,4 @@ def test_the_shell_looks_at_a_node_about_once_a_step_and_counting_changes_no_pla
 
 
 def test_a_repeat_below_one_is_refused() -> None:
-    done = subprocess.run([sys.executable, str(SCRIPT), "--repeat", "0"], capture_output=True, text=True, timeout=60)
-    assert done.returncode == 2 and "--repeat" in done.stderr and done.stdout == ""
+    assert "--repeat" in refusal(SCRIPT, "--repeat", "0")

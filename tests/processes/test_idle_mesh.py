@@ -3,24 +3,19 @@ real peer sessions in processes of their own, over loopback, measured while idle
 
 from __future__ import annotations
 
-import json
 import os
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
+from script_run import figures, refusal
 
 SCRIPT = Path(__file__).with_name("idle_mesh.py")
 
 
 def test_each_lease_is_measured_on_a_real_mesh() -> None:
-    done = subprocess.run([sys.executable, str(SCRIPT), "--peers", "2", "--hold-s", "0.5", "--rounds", "1",
-                           "--lease-s", "1.5", "--lease-s", "10"], capture_output=True, text=True, timeout=120)
-    assert done.returncode == 0, done.stderr[-2000:]
-    figures = json.loads(done.stdout.splitlines()[-1])
-    assert set(figures["lease_s"]) == {"1.5", "10.0"}
-    for mesh in figures["lease_s"].values():
+    idle = figures(SCRIPT, "--peers", "2", "--hold-s", "0.5", "--rounds", "1", "--lease-s", "1.5", "--lease-s", "10")
+    assert set(idle["lease_s"]) == {"1.5", "10.0"}
+    for mesh in idle["lease_s"].values():
         # the hub and two peers, each linked to each other: at least three connections on the machine
         # CPU-s per wall second: no more than the machine has (a count of clock ticks would be more)
         assert len(mesh["cpu_s_per_wall_s"]) == 1 and 0 <= mesh["cpu_s_per_wall_s"][0] < (os.cpu_count() or 1)
@@ -29,5 +24,4 @@ def test_each_lease_is_measured_on_a_real_mesh() -> None:
 
 @pytest.mark.parametrize("flag", ["--peers", "--hold-s", "--rounds", "--lease-s"])
 def test_bad_counts_are_refused_before_anything_starts(flag: str) -> None:
-    done = subprocess.run([sys.executable, str(SCRIPT), flag, "0"], capture_output=True, text=True, timeout=60)
-    assert done.returncode == 2 and flag in done.stderr and done.stdout == ""
+    assert flag in refusal(SCRIPT, flag, "0")

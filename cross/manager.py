@@ -131,7 +131,8 @@ def launch(compose: Compose, json_lines: bool = False, source: Path | str = "com
                                 finite=finite(compose))
         watch = _Watch(session, name, supervisor)
         token = session.liveliness().declare_token(keys.manager_liveliness_key(name))
-        _log.info("manager %s: run folder %s, hub %s", name, folder, ", ".join(hub.listen or hub.connect))
+        _log.info("manager %s: run folder %s, hub %s, parameters checked %s", name, folder,
+                  ", ".join(hub.listen or hub.connect), "by the caller" if checked else "here")
         try:
             supervisor.start_all()
             while not shutdown and supervisor.outcome is None:

@@ -138,16 +138,17 @@ def launch(compose: Path | str, sets: Sequence[str] = (), *, single_process: boo
            port: int | None = None, connect: Sequence[str] = (), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
            env: Mapping[str, str] | None = None, stop_signal: int = signal.SIGINT,
            stop_wait_s: float = STOP_WAIT_S, join_timeout_s: float = JOIN_TIMEOUT_S,
-           credentials: str = "", over_tls: bool = False) -> Iterator[Launch]:
+           credentials: str = "", over_tls: bool = False, checked: bool = False) -> Iterator[Launch]:
     """``cross launch compose`` with the overrides ``sets``, its hub on ``port`` (default: a free
     one); see the module's docstring. ``connect``: endpoints of the caller's own listening
     sessions for the hub to link to (they hear the launch from its first message, with no probe
     needed). ``stdout``/``stderr``/``env`` are passed to :class:`subprocess.Popen` (text mode).
     ``credentials``: what the probe presents to a secure launch's hub (the observer's);
-    ``over_tls``: the launch's links are TLS (``zenoh.tls``), so the probe joins over TLS too."""
+    ``over_tls``: the launch's links are TLS (``zenoh.tls``), so the probe joins over TLS too;
+    ``checked``: the caller ran the manager's parameter checks on this launch already."""
     port = port or free_port()
     hub = f"tcp/127.0.0.1:{port}"
-    command = launch_command(compose, hub, sets, single_process=single_process, connect=connect)
+    command = launch_command(compose, hub, sets, single_process=single_process, connect=connect, checked=checked)
     proc = subprocess.Popen(command, stdout=stdout, stderr=stderr, text=True, start_new_session=True,
                             env=None if env is None else dict(env))
     running = Launch(proc, hub, port, command, time.monotonic())

@@ -30,7 +30,7 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from itertools import product
 from pathlib import Path
-from typing import Callable, Iterator
+from typing import Any, Callable, Iterator
 
 import msgspec
 import zenoh
@@ -161,12 +161,19 @@ def launch_sets(plan: Plan, cell: Cell, trials: range, record_dir: Path | None) 
     return sets
 
 
+def launch_args(plan: Plan, cell: Cell, trials: range, runner_endpoint: str, record_dir: Path | None) -> dict[str, Any]:
+    """The keywords of :func:`experiment.launch.launch` (and of its ``launch_command``) that play
+    ``trials`` of ``cell``, linked to the runner's session at ``runner_endpoint``: its parameters
+    are :func:`check_cells`' to check, so the manager does not check them again."""
+    return {"sets": launch_sets(plan, cell, trials, record_dir), "single_process": plan.single_process,
+            "connect": [runner_endpoint], "checked": True}
+
+
 def launch_command(plan: Plan, cell: Cell, trials: range, hub_port: int, runner_endpoint: str,
                    record_dir: Path | None) -> list[str]:
-    """The ``cross launch`` of ``trials`` of ``cell``, its hub on ``hub_port``, linked to the
-    runner's session at ``runner_endpoint``; its parameters are :func:`check_cells`' to check."""
-    return launch.launch_command(plan.compose, f"tcp/127.0.0.1:{hub_port}", launch_sets(plan, cell, trials, record_dir),
-                                 single_process=plan.single_process, connect=[runner_endpoint], checked=True)
+    """The ``cross launch`` of ``trials`` of ``cell``, its hub on ``hub_port``."""
+    return launch.launch_command(plan.compose, f"tcp/127.0.0.1:{hub_port}",
+                                 **launch_args(plan, cell, trials, runner_endpoint, record_dir))
 
 
 def check_cells(plan: Plan, grid: list[Cell]) -> None:
@@ -285,9 +292,8 @@ class Runner:
                          f"trials {trials.start}..{trials.stop - 1}\n".encode())
             stderr.flush()
             try:
-                with launch.launch(self.plan.compose, launch_sets(self.plan, cell, trials, record_dir),
-                                   single_process=self.plan.single_process, probe=False, connect=[endpoint],
-                                   stderr=stderr, env=env, stop_wait_s=STOP_WAIT_S) as running:
+                with launch.launch(self.plan.compose, probe=False, stderr=stderr, env=env, stop_wait_s=STOP_WAIT_S,
+                                   **launch_args(self.plan, cell, trials, endpoint, record_dir)) as running:
                     lines: "queue.SimpleQueue[str | None]" = queue.SimpleQueue()
                     self.shutdown.on_request(lambda: lines.put(""))  # an empty line: look at the stop request
                     reader = threading.Thread(target=_lines, args=(running.proc.stdout, lines), daemon=True)

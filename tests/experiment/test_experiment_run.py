@@ -142,6 +142,9 @@ def test_launches_run_at_once_each_heard_apart_give_the_trials_of_one_at_a_time(
                               for r in TrialLog(out))
         assert [p[0] for p in played[jobs]] == ["metric", "qcbr"] and all(p[4] for p in played[jobs])
     assert played["1"] == played["2"]
+    # The runner checked every cell's parameters before the grid: no manager checks them again.
+    managers = [log.read_text() for log in (tmp_path / "jobs-2" / "runs").glob("*/manager.log")]
+    assert len(managers) == 2 and all("parameters checked by the caller" in text for text in managers)
     assert json.loads((tmp_path / "jobs-2" / "report.json").read_text())["run"]["plan"]["jobs"] == 2
 
 

@@ -180,5 +180,9 @@ def validated(cfg: SessionConfig, origin: str) -> SessionConfig:
 #: (its matrix products and LAPACK) picks its kernels by the CPU at load as well: on an Ice Lake
 #: host its SkylakeX kernels ended 4 of the 20 frozen trials otherwise than its Haswell ones.
 #: Held at AVX2 (X86_V3, Haswell), the children compute the same numbers on every x86-64 machine
-#: that has it.
-NUMERIC_ENV = {"NPY_DISABLE_CPU_FEATURES": "X86_V4 AVX512_ICL AVX512_SPR", "OPENBLAS_CORETYPE": "Haswell"}
+#: that has it. OpenBLAS also starts a thread per core as it loads, which spins for about 0.1 CPU-s
+#: in every process that imports NumPy, and would share a large product among as many threads as
+#: the machine has cores: the roles' arrays are all below the size it shares work at, and one
+#: thread everywhere keeps that so on any machine.
+NUMERIC_ENV = {"NPY_DISABLE_CPU_FEATURES": "X86_V4 AVX512_ICL AVX512_SPR", "OPENBLAS_CORETYPE": "Haswell",
+               "OPENBLAS_NUM_THREADS": "1"}

@@ -219,5 +219,5 @@ def test_children_hold_numpy_at_one_instruction_set_on_either_zenoh_runtime(runt
     env = compose.node_runtime_env(loaded)
     assert env["NPY_DISABLE_CPU_FEATURES"] == NUMERIC_ENV["NPY_DISABLE_CPU_FEATURES"]
     assert "X86_V4" in env["NPY_DISABLE_CPU_FEATURES"].split()
-    assert env["OPENBLAS_CORETYPE"] == "Haswell"
+    assert env["OPENBLAS_CORETYPE"] == "Haswell" and env["OPENBLAS_NUM_THREADS"] == "1"
     assert ("ZENOH_RUNTIME" in env) == (runtime == "compact")

@@ -14,7 +14,7 @@
 set -u
 OUT=$1; TAG=$2; shift 2
 PY=${PY:-$(cd "$(dirname "$0")/../.." && pwd)/.venv/bin/python}
-export NPY_DISABLE_CPU_FEATURES="X86_V4 AVX512_ICL AVX512_SPR" OPENBLAS_CORETYPE=Haswell OPENBLAS_NUM_THREADS=1  # as cross.config.NUMERIC_ENV
+export NPY_DISABLE_CPU_FEATURES="X86_V4 AVX512_ICL AVX512_SPR" OPENBLAS_CORETYPE=Haswell  # as cross.config.NUMERIC_ENV (its numerics: not its thread count, which is a tree's own to set)
 GRID="--trials 20 --seed 7 --scenarios midfield,wing --strategies qcbr,metric,reactive --single-process --jobs 1 --no-plots"
 mkdir -p "$OUT"
 names=()

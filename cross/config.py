@@ -181,8 +181,8 @@ def validated(cfg: SessionConfig, origin: str) -> SessionConfig:
 #: host its SkylakeX kernels ended 4 of the 20 frozen trials otherwise than its Haswell ones.
 #: Held at AVX2 (X86_V3, Haswell), the children compute the same numbers on every x86-64 machine
 #: that has it. OpenBLAS also starts a thread per core as it loads, which spins for about 0.1 CPU-s
-#: in every process that imports NumPy, and would share a large product among as many threads as
-#: the machine has cores: the roles' arrays are all below the size it shares work at, and one
-#: thread everywhere keeps that so on any machine.
+#: in every process that imports NumPy, and may share a large product among as many threads as
+#: the machine has cores: with one thread the frozen trials replay as they did, and no machine
+#: splits a product otherwise than another.
 NUMERIC_ENV = {"NPY_DISABLE_CPU_FEATURES": "X86_V4 AVX512_ICL AVX512_SPR", "OPENBLAS_CORETYPE": "Haswell",
                "OPENBLAS_NUM_THREADS": "1"}

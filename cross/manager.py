@@ -123,16 +123,12 @@ def launch(compose: Compose, json_lines: bool = False, source: Path | str = "com
     with open_session(hub) as session:
         if (other := other_manager(session, compose)) is not None:
             raise ComposeError(other)
-        folder = make_run_folder(compose, source)
-        _log_to(folder)
-        (folder / "compose.json").write_bytes(msgspec.json.format(msgspec.json.encode(compose)))
+        folder = _run_folder(compose, source, ", ".join(hub.listen or hub.connect), checked)
         supervisor = Supervisor(processes(compose), compose.run.restart, folder, _child_env(compose, folder),
                                 compose.run.stop_timeout_s, sys.stdout if json_lines else HumanLines(sys.stdout),
                                 finite=finite(compose))
         watch = _Watch(session, name, supervisor)
         token = session.liveliness().declare_token(keys.manager_liveliness_key(name))
-        _log.info("manager %s: run folder %s, hub %s, parameters checked %s", name, folder,
-                  ", ".join(hub.listen or hub.connect), "by the caller" if checked else "here")
         try:
             supervisor.start_all()
             while not shutdown and supervisor.outcome is None:
@@ -147,6 +143,17 @@ def launch(compose: Compose, json_lines: bool = False, source: Path | str = "com
     if supervisor.failure is not None:
         print(f"error: {supervisor.failure}", file=sys.stderr, flush=True)
     return supervisor.outcome or 0
+
+
+def _run_folder(compose: Compose, source: Path | str, hub: str, checked: bool) -> Path:
+    """The launch's run folder, made: the manager's log in it, the compose file as resolved, and
+    the log's first line (the folder, the hub, who checked the parameters)."""
+    folder = make_run_folder(compose, source)
+    _log_to(folder)
+    (folder / "compose.json").write_bytes(msgspec.json.format(msgspec.json.encode(compose)))
+    _log.info("manager %s: run folder %s, hub %s, parameters checked %s", compose.run.name, folder, hub,
+              "by the caller" if checked else "here")
+    return folder
 
 
 def _child_env(compose: Compose, folder: Path) -> dict[str, str]:

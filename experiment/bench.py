@@ -124,9 +124,11 @@ def _percentiles(values: list[float]) -> dict[str, float]:
 
 
 def play(seed: int, trial: int, single_process: bool, sets: Sequence[str] = (), compose: Path = MATCH,
-         credentials: str = "", over_tls: bool = False) -> dict:
+         credentials: str = "", over_tls: bool = False, latency: bool = True) -> dict:
     """One launch of ``compose`` playing trial ``trial`` of ``seed`` (with the ``cross launch --set``
-    overrides ``sets``); its figures."""
+    overrides ``sets``); its figures. With ``latency`` the probe hears every robot's camera and
+    command, for the camera-to-command latency, and the launch sends it both every tick (over
+    zenoh, encoded, even from a single process); without it, the clock alone."""
     sets = ["trials=1", f"sim.seed={seed}", f"sim.first_trial={trial}",
             f'run.folder="{os.environ.get("TMPDIR", "/tmp")}/processes-bench"', *sets]
     inbox: queue.SimpleQueue = queue.SimpleQueue()
@@ -135,7 +137,7 @@ def play(seed: int, trial: int, single_process: bool, sets: Sequence[str] = (), 
             launch(compose, sets, single_process=single_process, stderr=errors, stop_signal=signal.SIGTERM,
                    credentials=credentials, over_tls=over_tls) as match:
         subscribers = [match.session.declare_subscriber(expr, lambda s: inbox.put((time.monotonic(), s)))
-                       for expr in (keys.SIM_CLOCK, _CAMERAS, _COMMANDS)]
+                       for expr in ((keys.SIM_CLOCK, _CAMERAS, _COMMANDS) if latency else (keys.SIM_CLOCK,))]
         _listen(match, heard, inbox, decoder)
         for subscriber in subscribers:
             subscriber.undeclare()

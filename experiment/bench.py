@@ -127,7 +127,7 @@ def play(seed: int, trial: int, single_process: bool, sets: Sequence[str] = (), 
          credentials: str = "", over_tls: bool = False, latency: bool = True) -> dict:
     """One launch of ``compose`` playing trial ``trial`` of ``seed`` (with the ``cross launch --set``
     overrides ``sets``); its figures. With ``latency`` the probe hears every robot's camera and
-    command, for the camera-to-command latency, and the launch sends it both every tick (over
+    command, for the camera-to-command latency, and the launch sends the probe both every tick (over
     zenoh, encoded, even from a single process); without it, the clock alone."""
     sets = ["trials=1", f"sim.seed={seed}", f"sim.first_trial={trial}",
             f'run.folder="{os.environ.get("TMPDIR", "/tmp")}/processes-bench"', *sets]

@@ -1,7 +1,9 @@
 """A digest of everything a seeded play puts on the bus, to tell whether a change of the steps'
 code changed a single float: plays trials through :mod:`role_chain` (every robot's six roles in
-one thread) and hashes, in order, the encoding of every message but the heartbeats (whose
-number follows the wall clock), each without its wall-clock fields (:data:`WALL_CLOCK`).
+one thread) and hashes, in order, the encoding of every message, each without its wall-clock
+fields (:data:`WALL_CLOCK`). What the wall clock times is not played: the heartbeats, and the
+referee's repeats every ``REFEREE_AGAIN_S`` of wall time (for a role that joins late; in
+lockstep they say nothing new), whose number and place follow the machine's speed.
 
     .venv/bin/python tests/processes/chain_digest.py [--out FILE]
 
@@ -76,12 +78,13 @@ def digest(scenario: str, trial: int, perception: str | None, params: dict) -> d
             "outcome": None if outcome is None else [outcome.kind, outcome.t_s]}
 
 
-def _without_heartbeats() -> None:
+def _without_wall_clock_traffic() -> None:
     import cross.node
     import sim_bridge.transport
 
     cross.node.NodeLoop.__init__.__defaults__ = (math.inf,)
     sim_bridge.transport.HEARTBEAT_PERIOD_S = math.inf
+    sim_bridge.transport.REFEREE_AGAIN_S = math.inf
 
 
 def main() -> int:
@@ -93,7 +96,7 @@ def main() -> int:
     if unknown:
         print(f"error: --only {unknown[0]}: unknown (known: {', '.join(CONFIGURATIONS)})", file=sys.stderr)
         return 2
-    _without_heartbeats()
+    _without_wall_clock_traffic()
     lines = []
     for name, configuration in CONFIGURATIONS.items():
         if args.only and name not in args.only:

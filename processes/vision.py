@@ -16,6 +16,9 @@ import math
 
 import msgspec
 import numpy as np
+# LAPACK's gufuncs themselves, which np.linalg.solve and inv call: the same floats without the
+# wrappers' checks and error state, which cost four fifths of a 2 x 2 call.
+from numpy.linalg import _umath_linalg
 
 from cross.messages import (
     BallPercept, Camera, Detection, GoalpostPercept, Head, Odometry, Percepts, RobotPercept,
@@ -112,7 +115,10 @@ class BallFilter:
             return math.inf
         innov = z - self.state[:2]
         s = self.cov[:2, :2] + r
-        return float(innov @ np.linalg.solve(s, innov))
+        distance = float(innov @ _umath_linalg.solve1(s, innov, signature="dd->d"))
+        if not math.isfinite(distance):  # singular or not finite: np.linalg's answer or its error, as ever
+            distance = float(innov @ np.linalg.solve(s, innov))
+        return distance
 
     def update(self, z: np.ndarray, r: np.ndarray) -> None:
         """Fuse a measurement; starts a track (at rest, wide velocity) if there is none."""
@@ -124,7 +130,10 @@ class BallFilter:
             return
         h = self._H
         s = h @ self.cov @ h.T + r
-        k = self.cov @ h.T @ np.linalg.inv(s)
+        s_inv = _umath_linalg.inv(s, signature="d->d")
+        if not math.isfinite(np.add.reduce(s_inv, axis=None)):  # singular: as for the gate
+            s_inv = np.linalg.inv(s)
+        k = self.cov @ h.T @ s_inv
         self.state = self.state + k @ (z - h @ self.state)
         self.cov = (self._EYE4 - k @ h) @ self.cov
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 from hypothesis import given, strategies as st
 
 from cross.messages import Odometry
@@ -144,6 +145,12 @@ class ReferenceBallFilter(BallFilter):
         jac = np.array([[c, -distance_m * s], [s, distance_m * c]])
         return z, jac @ np.diag([sd**2, self.p.bearing_sigma_rad**2]) @ jac.T
 
+    def gate(self, z, r):
+        if self.state is None:
+            return math.inf
+        innov = z - self.state[:2]
+        return float(innov @ np.linalg.solve(self.cov[:2, :2] + r, innov))
+
     def update(self, z, r):
         if self.state is None:
             return super().update(z, r)
@@ -166,11 +173,25 @@ def test_the_ball_filter_is_bit_identical(seed: int, frames: int) -> None:
             f.predict(dt, ego)
         if rng.random() < 0.7:
             z, r = fast.measurement(float(rng.uniform(-1.2, 1.2)), float(rng.uniform(0.2, 3.5)))
+            assert repr(fast.gate(z, r)) == repr(slow.gate(z, r))
             for f in (fast, slow):
                 f.update(z, r)
         assert (fast.state is None) == (slow.state is None)
         if fast.state is not None:
             assert fast.state.tobytes() == slow.state.tobytes() and fast.cov.tobytes() == slow.cov.tobytes()
+
+
+def test_a_singular_innovation_is_refused_as_numpy_refuses_it() -> None:
+    """The gate and the update call LAPACK's gufuncs directly; a system with no solution still
+    ends in np.linalg's error (numpy warns of the invalid value first)."""
+    ball = BallFilter(VisionParams())
+    ball.update(np.array([1.0, 0.5]), np.eye(2) * 0.01)
+    assert math.isfinite(ball.gate(np.array([1.1, 0.5]), np.eye(2) * 0.01))  # the control: a track to test
+    ball.cov = np.zeros((4, 4))
+    with pytest.warns(RuntimeWarning), pytest.raises(np.linalg.LinAlgError):
+        ball.gate(np.array([1.1, 0.5]), np.zeros((2, 2)))
+    with pytest.warns(RuntimeWarning), pytest.raises(np.linalg.LinAlgError):
+        ball.update(np.array([1.1, 0.5]), np.zeros((2, 2)))
 
 
 @given(st.floats(-4.0, 4.0), st.floats(0.0, 9.0))

@@ -17,7 +17,7 @@ import math
 import msgspec
 import numpy as np
 # LAPACK's gufuncs themselves, which np.linalg.solve and inv call: the same floats without the
-# wrappers' checks and error state, which cost four fifths of a 2 x 2 call.
+# wrappers' checks and error state, which are most of a 2 x 2 call's cost.
 from numpy.linalg import _umath_linalg
 
 from cross.messages import (

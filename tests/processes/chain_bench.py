@@ -75,13 +75,17 @@ def play_once(params: dict, limbs: bool = False) -> tuple[int, float, dict[str, 
         return len(observations) - 1, wall, dict(totals), trial.outcome.kind if trial.outcome else "none"
 
 
-def _without_heartbeats() -> None:
-    """The shell's and the simulator's heartbeats once at the start, then never."""
+def _without_wall_clock_traffic() -> None:
+    """What the wall clock times, not played: the shell's and the simulator's heartbeats once at
+    the start, then never, and the referee never repeated for want of one in half a second of wall
+    time (for a role that joins late; in lockstep a repeat says nothing new). Their number and
+    place follow the machine's speed, and a play without them is the same on every run."""
     import cross.node
     import sim_bridge.transport
 
     cross.node.NodeLoop.__init__.__defaults__ = (math.inf,)
     sim_bridge.transport.HEARTBEAT_PERIOD_S = math.inf
+    sim_bridge.transport.REFEREE_AGAIN_S = math.inf
 
 
 def _counting_polls() -> collections.Counter:
@@ -102,12 +106,12 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--repeat", type=int, default=3, help="plays; the fastest is reported (default 3)")
     parser.add_argument("--param", action="append", default=[], help="KEY=VALUE for every role, repeatable")
-    parser.add_argument("--steady", action="store_true", help="no heartbeats (for instruction counts)")
+    parser.add_argument("--steady", action="store_true", help="no heartbeats or referee repeats (for instruction counts)")
     parser.add_argument("--polls", action="store_true", help="count the shell's polls and steps per tick")
     parser.add_argument("--limbs", action="store_true", help="the humanoids with their visual limbs (sim.limbs)")
     args = parser.parse_args()
     if args.steady:
-        _without_heartbeats()
+        _without_wall_clock_traffic()
     counts = _counting_polls() if args.polls else None
     params = {key: toml_value(value) for key, _, value in (item.partition("=") for item in args.param)}
     if args.repeat < 1:

@@ -1,9 +1,9 @@
 """A digest of everything a seeded play puts on the bus, to tell whether a change of the steps'
 code changed a single float: plays trials through :mod:`role_chain` (every robot's six roles in
 one thread) and hashes, in order, the encoding of every message, each without its wall-clock
-fields (:data:`WALL_CLOCK`). What the wall clock times is not played: the heartbeats, and the
-referee's repeats every ``REFEREE_AGAIN_S`` of wall time (for a role that joins late; in
-lockstep they say nothing new), whose number and place follow the machine's speed.
+fields (:data:`WALL_CLOCK`). What the wall clock times is not played (the heartbeats and the
+referee's repeats, :func:`chain_bench._without_wall_clock_traffic`): their number and place
+follow the machine's speed.
 
     .venv/bin/python tests/processes/chain_digest.py [--out FILE]
 
@@ -20,7 +20,6 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
-import math
 import sys
 from pathlib import Path
 
@@ -28,6 +27,7 @@ import msgspec
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from chain_bench import _without_wall_clock_traffic  # noqa: E402
 from role_chain import play  # noqa: E402
 
 from cross.messages import Heartbeat, Retrieved  # noqa: E402
@@ -76,15 +76,6 @@ def digest(scenario: str, trial: int, perception: str | None, params: dict) -> d
         outcome = played.outcome
     return {"messages": count[0], "sha256": sha.hexdigest(),
             "outcome": None if outcome is None else [outcome.kind, outcome.t_s]}
-
-
-def _without_wall_clock_traffic() -> None:
-    import cross.node
-    import sim_bridge.transport
-
-    cross.node.NodeLoop.__init__.__defaults__ = (math.inf,)
-    sim_bridge.transport.HEARTBEAT_PERIOD_S = math.inf
-    sim_bridge.transport.REFEREE_AGAIN_S = math.inf
 
 
 def main() -> int:

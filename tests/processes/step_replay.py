@@ -30,7 +30,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import msgspec  # noqa: E402
-from chain_bench import STRATEGIES, _without_heartbeats  # noqa: E402
+from chain_bench import STRATEGIES, _without_wall_clock_traffic  # noqa: E402
 from role_chain import play  # noqa: E402
 
 from cross.role import RoleContext  # noqa: E402
@@ -124,7 +124,7 @@ def main() -> int:
     rep.add_argument("--part", choices=PARTS, required=True)
     rep.add_argument("--repeat", type=int, default=1)
     args = parser.parse_args()
-    _without_heartbeats()
+    _without_wall_clock_traffic()
     if args.command == "capture":
         args.out.write_bytes(pickle.dumps(capture()))
         return 0

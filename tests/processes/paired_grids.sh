@@ -11,6 +11,9 @@
 # Each CLONE is a checkout, as for one_sitting.sh (trees from before the experiment package run
 # `python -m sim_bridge.experiment`). Appends "NAME TAG wall W user U sys S" lines to OUT/times.txt,
 # keeps each grid's trials in OUT/NAME-TAG, and prints each tree's CPU and the ratio as JSON.
+# Both trees run on PY (default: this checkout's .venv); PY_NAME gives tree NAME an interpreter of
+# its own (a venv with the same packages), to compare interpreters (docs/performance.md, "The
+# interpreter").
 set -u
 OUT=$1; TAG=$2; shift 2
 PY=${PY:-$(cd "$(dirname "$0")/../.." && pwd)/.venv/bin/python}
@@ -18,16 +21,17 @@ export NPY_DISABLE_CPU_FEATURES="X86_V4 AVX512_ICL AVX512_SPR" OPENBLAS_CORETYPE
 GRID="--trials 20 --seed 7 --scenarios midfield,wing --strategies qcbr,metric,reactive --single-process --jobs 1 --no-plots"
 mkdir -p "$OUT"
 names=()
+python_of() { local var="PY_$1"; echo "${!var:-$PY}"; }
 for tree in "$@"; do
-  dir=${tree#*=}
-  (cd "$dir" && "$PY" -m compileall -q cross processes qcbr sim_bridge $( [ -d experiment ] && echo experiment) >/dev/null)
+  name=${tree%%=*}; dir=${tree#*=}
+  (cd "$dir" && "$(python_of "$name")" -m compileall -q cross processes qcbr sim_bridge $( [ -d experiment ] && echo experiment) >/dev/null)
 done
 for tree in "$@"; do
   name=${tree%%=*}; dir=${tree#*=}; names+=("$name")
   if [ -d "$dir/experiment" ]; then grid=experiment; else grid=sim_bridge.experiment; fi
   rm -rf "$OUT/$name-$TAG"
   (cd "$dir" && PYTHONPATH="$dir" /usr/bin/time -f "$name $TAG wall %e user %U sys %S" -a -o "$OUT/times.txt" \
-      "$PY" -m $grid $GRID --out "$OUT/$name-$TAG" > /dev/null 2> "$OUT/$name-$TAG.err") &
+      "$(python_of "$name")" -m $grid $GRID --out "$OUT/$name-$TAG" > /dev/null 2> "$OUT/$name-$TAG.err") &
 done
 wait
 "$PY" - "$OUT/times.txt" "$TAG" "${names[@]}" <<'EOF'

@@ -14,6 +14,9 @@ The order alternates from round to round: a tree played against itself this way,
 always in the same order, played the second time 1.196× faster at the median.
 ``--single-process`` plays the bench's single-process trial (``play(1, 0, True)``) instead.
 
+Both trees run on this checkout's ``.venv``; an environment variable ``PY_NAME`` gives tree NAME
+an interpreter of its own (a venv with the same packages), as for ``paired_grids.sh``.
+
 Each CLONE is a checkout that has ``experiment/bench.py`` (or ``processes/bench.py``, where the
 baseline ``ca04711`` has the same ``play``). Prints one JSON line per round and then the
 summary: per tree its rounds' CPU-s per simulated second, real-time factors and
@@ -60,7 +63,7 @@ def _round(trees: list[tuple[str, Path, str]], scratch: Path, alone: bool, singl
         tmp.mkdir(exist_ok=True)
         env = dict(os.environ, PYTHONPATH=str(path), TMPDIR=str(tmp))
         errors = (tmp / "stderr").open("w+")
-        play = [str(PYTHON), "-c", PLAY.format(bench, single_process)]
+        play = [os.environ.get(f"PY_{name}", str(PYTHON)), "-c", PLAY.format(bench, single_process)]
         running.append((name, errors, subprocess.Popen(play, cwd=path, env=env, text=True,
                                                        stdout=subprocess.PIPE, stderr=errors)))
     figures = {}

@@ -1,17 +1,27 @@
 # The README's commands. Each target installs the project into .venv first when needed,
 # so on a fresh machine `make run` and `make test` are the only commands a user types.
-PYTHON ?= python3
+#
+# The interpreter .venv is built on (`make PYTHON=python3.12 ...` for another): the distribution's
+# /usr/bin/python3 where it is 3.11 or newer and can make a venv, since distributions build CPython
+# with profile-guided and link-time optimisation, which a build by pyenv leaves out unless asked
+# (the same grid takes about 12 % less CPU on it here: docs/performance.md, "The interpreter");
+# else python3 on the PATH.
+SYSTEM_PYTHON := /usr/bin/python3
+PYTHON ?= $(if $(shell $(SYSTEM_PYTHON) -c 'import sys, ensurepip; sys.exit(sys.version_info < (3, 11))' 2>/dev/null && echo y),$(SYSTEM_PYTHON),python3)
 VENV   ?= .venv
 PY     := $(VENV)/bin/python
+# The stamp names the interpreter .venv was built on: another one builds it anew.
 STAMP  := $(VENV)/.installed-stamp
+WANTED := $(shell $(PYTHON) -c 'import os, sys; print(os.path.realpath(sys.executable))' 2>/dev/null)
+SAME_PYTHON := $(filter $(WANTED),$(shell cat $(STAMP) 2>/dev/null))
 
-.PHONY: install compile test-tools run test bench faults clean
+.PHONY: install compile test-tools run test bench faults clean FORCE
 
-$(STAMP): pyproject.toml
-	$(PYTHON) -m venv $(VENV)
+$(STAMP): pyproject.toml $(if $(SAME_PYTHON),,FORCE)
+	$(PYTHON) -m venv $(if $(SAME_PYTHON),,--clear) $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e '.[dev,plot]'
-	touch $(STAMP)
+	echo '$(WANTED)' > $(STAMP)
 
 install: $(STAMP)
 

@@ -1,0 +1,71 @@
+"""The Makefile's choice of interpreter for .venv (docs/performance.md, "The interpreter"): the
+distribution's python3 where it is 3.11 or newer and can make a venv, else python3 on the PATH,
+and a venv built anew, never patched, when the interpreter named by its stamp is another.
+
+Each test asks real `make -n` (print, do not run) what `make install` would do for a venv in a
+temporary folder, so nothing is installed and the checkout's own .venv is not touched.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+from deploy_files import ROOT
+
+WANTED = os.path.realpath(sys.executable)  # what the Makefile's WANTED is for PYTHON=sys.executable
+
+
+def _would_run(venv: Path, **variables: str) -> list[str]:
+    """The commands `make install` would run for ``venv``, with these make variables."""
+    args = ["make", "--no-print-directory", "-n", "-C", str(ROOT), "install", f"VENV={venv}"]
+    done = subprocess.run(args + [f"{name}={value}" for name, value in variables.items()],
+                          capture_output=True, text=True, timeout=60, check=True)
+    return done.stdout.splitlines()
+
+
+def _script(path: Path, text: str) -> str:
+    path.write_text(f"#!/bin/sh\n{text}\n")
+    path.chmod(0o755)
+    return str(path)
+
+
+def test_the_distributions_python_is_chosen_when_it_can_make_a_venv(tmp_path):
+    # sys.executable stands for the distribution's python3: 3.11 or newer, with ensurepip
+    commands = _would_run(tmp_path / "venv", SYSTEM_PYTHON=sys.executable)
+    assert commands[0] == f"{sys.executable} -m venv --clear {tmp_path / 'venv'}"
+
+
+def test_python3_on_the_path_is_chosen_otherwise(tmp_path):
+    too_old = _script(tmp_path / "python-too-old", "exit 1")  # what the probe sees of a 3.10 or no ensurepip
+    for system in (str(tmp_path / "missing"), too_old):
+        commands = _would_run(tmp_path / "venv", SYSTEM_PYTHON=system)
+        assert commands[0] == f"python3 -m venv --clear {tmp_path / 'venv'}", system
+
+
+def test_a_venv_of_the_same_interpreter_is_kept_and_one_of_another_built_anew(tmp_path):
+    venv = tmp_path / "venv"
+    venv.mkdir()
+    stamp = venv / ".installed-stamp"
+    stamp.write_text(WANTED + "\n")
+    os.utime(stamp, (os.stat(ROOT / "pyproject.toml").st_mtime + 10,) * 2)  # newer than pyproject.toml
+    kept = _would_run(venv, PYTHON=sys.executable)
+    assert not any(" -m venv" in c or " pip " in c for c in kept), kept
+
+    stamp.write_text("/usr/local/bin/python3.99\n")  # another interpreter (or, empty, one from before stamps)
+    os.utime(stamp, (os.stat(ROOT / "pyproject.toml").st_mtime + 10,) * 2)
+    commands = _would_run(venv, PYTHON=sys.executable)
+    assert commands[0] == f"{sys.executable} -m venv --clear {venv}"
+    assert commands[-1] == f"echo '{WANTED}' > {stamp}"
+
+
+def test_a_changed_pyproject_updates_the_venv_in_place(tmp_path):
+    venv = tmp_path / "venv"
+    venv.mkdir()
+    stamp = venv / ".installed-stamp"
+    stamp.write_text(WANTED + "\n")
+    os.utime(stamp, (os.stat(ROOT / "pyproject.toml").st_mtime - 10,) * 2)  # older than pyproject.toml
+    commands = _would_run(venv, PYTHON=sys.executable)
+    assert commands[0].split() == [sys.executable, "-m", "venv", str(venv)]  # no --clear

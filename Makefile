@@ -4,7 +4,7 @@
 # The interpreter .venv is built on (`make PYTHON=python3.12 ...` for another): the distribution's
 # /usr/bin/python3 where it is 3.11 or newer and can make a venv, since distributions build CPython
 # with profile-guided and link-time optimisation, which a build by pyenv leaves out unless asked
-# (the same grid takes about 12 % less CPU on it here: docs/performance.md, "The interpreter");
+# (the same grid takes about 11 % less CPU on it here: docs/performance.md, "The interpreter");
 # else python3 on the PATH.
 SYSTEM_PYTHON := /usr/bin/python3
 PYTHON ?= $(if $(shell $(SYSTEM_PYTHON) -c 'import sys, ensurepip; sys.exit(sys.version_info < (3, 11))' 2>/dev/null && echo y),$(SYSTEM_PYTHON),python3)

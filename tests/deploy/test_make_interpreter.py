@@ -18,11 +18,17 @@ from deploy_files import ROOT
 WANTED = os.path.realpath(sys.executable)  # what the Makefile's WANTED is for PYTHON=sys.executable
 
 
+# What a make that runs these tests (`make test PYTHON=...`) or the caller's environment would
+# hand down and set the variables under test with.
+_INHERITED = ("PYTHON", "SYSTEM_PYTHON", "VENV", "MAKEFLAGS", "MFLAGS", "MAKELEVEL")
+
+
 def _would_run(venv: Path, **variables: str) -> list[str]:
     """The commands `make install` would run for ``venv``, with these make variables."""
     args = ["make", "--no-print-directory", "-n", "-C", str(ROOT), "install", f"VENV={venv}"]
+    env = {name: value for name, value in os.environ.items() if name not in _INHERITED}
     done = subprocess.run(args + [f"{name}={value}" for name, value in variables.items()],
-                          capture_output=True, text=True, timeout=60, check=True)
+                          capture_output=True, text=True, timeout=60, check=True, env=env)
     return done.stdout.splitlines()
 
 

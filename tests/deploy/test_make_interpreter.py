@@ -51,27 +51,30 @@ def test_python3_on_the_path_is_chosen_otherwise(tmp_path):
         assert commands[0] == f"python3 -m venv --clear {tmp_path / 'venv'}", system
 
 
-def test_a_venv_of_the_same_interpreter_is_kept_and_one_of_another_built_anew(tmp_path):
+def _venv_stamped(tmp_path: Path, interpreter: str, seconds_after_pyproject: float) -> Path:
+    """A venv folder whose stamp names ``interpreter``, dated this long after pyproject.toml."""
     venv = tmp_path / "venv"
-    venv.mkdir()
+    venv.mkdir(exist_ok=True)
     stamp = venv / ".installed-stamp"
-    stamp.write_text(WANTED + "\n")
-    os.utime(stamp, (os.stat(ROOT / "pyproject.toml").st_mtime + 10,) * 2)  # newer than pyproject.toml
+    stamp.write_text(interpreter + "\n" if interpreter else "")
+    when = os.stat(ROOT / "pyproject.toml").st_mtime + seconds_after_pyproject
+    os.utime(stamp, (when, when))
+    return venv
+
+
+def test_a_venv_of_the_same_interpreter_is_kept_and_one_of_another_built_anew(tmp_path):
+    venv = _venv_stamped(tmp_path, WANTED, 10)
     kept = _would_run(venv, PYTHON=sys.executable)
     assert not any(" -m venv" in c or " pip " in c for c in kept), kept
 
-    stamp.write_text("/usr/local/bin/python3.99\n")  # another interpreter (or, empty, one from before stamps)
-    os.utime(stamp, (os.stat(ROOT / "pyproject.toml").st_mtime + 10,) * 2)
-    commands = _would_run(venv, PYTHON=sys.executable)
-    assert commands[0] == f"{sys.executable} -m venv --clear {venv}"
-    assert commands[-1] == f"echo '{WANTED}' > {stamp}"
+    for other in ("/usr/local/bin/python3.99", ""):  # another interpreter, or a venv from before stamps named one
+        venv = _venv_stamped(tmp_path, other, 10)
+        commands = _would_run(venv, PYTHON=sys.executable)
+        assert commands[0] == f"{sys.executable} -m venv --clear {venv}", other
+        assert commands[-1] == f"echo '{WANTED}' > {venv / '.installed-stamp'}"
 
 
 def test_a_changed_pyproject_updates_the_venv_in_place(tmp_path):
-    venv = tmp_path / "venv"
-    venv.mkdir()
-    stamp = venv / ".installed-stamp"
-    stamp.write_text(WANTED + "\n")
-    os.utime(stamp, (os.stat(ROOT / "pyproject.toml").st_mtime - 10,) * 2)  # older than pyproject.toml
+    venv = _venv_stamped(tmp_path, WANTED, -10)  # older than pyproject.toml
     commands = _would_run(venv, PYTHON=sys.executable)
     assert commands[0].split() == [sys.executable, "-m", "venv", str(venv)]  # no --clear

@@ -6,10 +6,11 @@ of that part: localization's or vision's steps of all four robots, or the simula
 
 ``capture`` plays the trial of :mod:`chain_bench` (midfield, seed 1, trial 0, blue qcbr against
 the red goalkeeper and defender) and writes every call of every robot's localization and vision
-roles (their resets and steps, with their inputs) and every tick's commands and heads. ``replay``
-builds fresh roles (or a fresh trial) and makes the same calls ``--repeat`` times, then prints a
-SHA-256 of what they returned, so a replay also tells whether a change of the part's code
-changed a float. The count of a part is that of ``--repeat 2`` less that of ``--repeat 1``
+roles (their resets and steps, with their inputs) and every tick's commands and heads, with a
+SHA-256 of what each part returned in the play. ``replay`` builds fresh roles (or a fresh trial)
+and makes the same calls ``--repeat`` times, then prints a SHA-256 of what they returned and
+whether it is the play's (``same_as_captured``: the replay is the part as it ran in the chain),
+so a replay also tells whether a change of the part's code changed a float. The count of a part is that of ``--repeat 2`` less that of ``--repeat 1``
 (the same imports and the same first replay)::
 
     PYTHONHASHSEED=0 valgrind --tool=callgrind .venv/bin/python tests/processes/step_replay.py \
@@ -48,18 +49,27 @@ def _context(key: str) -> RoleContext:
     return RoleContext(team=team, robot=int(robot), params={"strategy": STRATEGIES[key], "team_robots": teams})
 
 
+def _digest(outputs: list) -> str:
+    """The SHA-256 of a part's outputs (messages, or their builtins), in order."""
+    return hashlib.sha256(msgspec.msgpack.encode([msgspec.to_builtins(o) for o in outputs])).hexdigest()
+
+
 def capture() -> dict:
     """The bench trial's calls: ``{"roles": [(key, role, "step"|"reset", argument)], "ticks":
-    [(commands, heads)]}``, in the order they were made."""
+    [(commands, heads)], "sha256": {part: digest of its outputs}}``, in the order they were made."""
     calls: list = []
     ticks: list = []
+    # as each output was returned: the shell stamps a message's tick and time afterwards
+    outputs: dict[str, list] = {part: [] for part in PARTS}
 
     def record(ctx: RoleContext, name: str, role):
         key = f"{ctx.team}/{ctx.robot}"
 
         def step(inputs, step=role.step):
             calls.append((key, name, "step", inputs))
-            return step(inputs)
+            produced = step(inputs)
+            outputs[name].append(msgspec.to_builtins(produced))
+            return produced
 
         def reset(referee, reset=role.reset):
             calls.append((key, name, "reset", referee))
@@ -78,17 +88,22 @@ def capture() -> dict:
     role_chain._roles = roles
     try:
         with Trial(load_scenario("midfield"), seed=1, trial=0) as trial:
-            step = trial.step
+            step, reset = trial.step, trial.reset
+
+            def start():
+                outputs["simulator"].append(msgspec.to_builtins(observed := reset()))
+                return observed
 
             def tick(commands, heads):
                 ticks.append((dict(commands), dict(heads)))
-                return step(commands, heads)
+                outputs["simulator"].append(msgspec.to_builtins(observed := step(commands, heads)))
+                return observed
 
-            trial.step = tick
+            trial.reset, trial.step = start, tick
             play(trial, STRATEGIES, MAX_TICKS)
     finally:
         role_chain._roles = built
-    return {"roles": calls, "ticks": ticks}
+    return {"roles": calls, "ticks": ticks, "sha256": {part: _digest(out) for part, out in outputs.items()}}
 
 
 def replay_roles(calls: list, part: str) -> list:
@@ -124,21 +139,26 @@ def main() -> int:
     rep.add_argument("--part", choices=PARTS, required=True)
     rep.add_argument("--repeat", type=int, default=1)
     args = parser.parse_args()
+    if args.command == "capture" and not args.out.parent.is_dir():
+        parser.error(f"--out: no folder {str(args.out.parent)!r} to write the capture in")
+    if args.command == "replay" and args.repeat < 1:
+        parser.error(f"--repeat: expected at least 1, got {args.repeat}")
+    if args.command == "replay" and not args.file.is_file():
+        parser.error(f"file: no capture at {str(args.file)!r}")
     _without_wall_clock_traffic()
     if args.command == "capture":
         args.out.write_bytes(pickle.dumps(capture()))
         return 0
-    if args.repeat < 1:
-        print("error: --repeat: expected at least 1", file=sys.stderr)
-        return 2
     captured = pickle.loads(args.file.read_bytes())
     for _ in range(args.repeat):
         if args.part == "simulator":
             out = replay_simulator(captured["ticks"])
         else:
             out = replay_roles(captured["roles"], args.part)
-    sha = hashlib.sha256(msgspec.msgpack.encode([msgspec.to_builtins(o) for o in out]))
-    print(json.dumps({"part": args.part, "calls": len(out), "sha256": sha.hexdigest()}))
+    sha = _digest(out)
+    played = captured.get("sha256", {}).get(args.part)  # None: a capture from before it kept one
+    print(json.dumps({"part": args.part, "calls": len(out), "sha256": sha,
+                      "same_as_captured": None if played is None else sha == played}))
     return 0
 
 

@@ -23,6 +23,8 @@ hears every clock beat, camera frame and command:
 
 The figures of one run are comparable with each other; the load average is printed beside them
 because the two cores are shared, and on a loaded machine the CPU figures are the steadier ones.
+``python`` names the interpreter that played them (its version and executable): the same code
+runs about a tenth faster on an optimised build (docs/performance.md, "The interpreter").
 """
 
 from __future__ import annotations
@@ -30,9 +32,11 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import platform
 import queue
 import statistics
 import signal
+import sys
 import tempfile
 import time
 from collections.abc import Sequence
@@ -215,9 +219,14 @@ def bench(seed: int, trial: int, sets: Sequence[str] = ()) -> dict:
                         == (single["result"]["outcome"], single["result"]["t_outcome_s"]),
         "trial": {k: multi["result"][k] for k in ("scenario", "seed", "trial", "outcome", "t_outcome_s")},
         "sets": list(sets),
-        "load_average": [round(x, 2) for x in os.getloadavg()],
-        "cpus": os.cpu_count(),
+        **machine(),
     }
+
+
+def machine() -> dict:
+    """What the figures were taken on: the load average, the cores, the interpreter."""
+    return {"load_average": [round(x, 2) for x in os.getloadavg()], "cpus": os.cpu_count(),
+            "python": f"{platform.python_version()} {os.path.realpath(sys.executable)}"}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -30,7 +30,6 @@ import collections
 import dataclasses
 import json
 import math
-import os
 import sys
 import time
 from pathlib import Path
@@ -40,6 +39,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from role_chain import play  # noqa: E402
 
 from cross.compose import toml_value  # noqa: E402
+from experiment.bench import machine  # noqa: E402
 from sim_bridge.constants import CONTROL_DT_S  # noqa: E402
 from sim_bridge.scenario import load_scenario  # noqa: E402
 from sim_bridge.trial import Trial  # noqa: E402
@@ -129,7 +129,7 @@ def main() -> int:
         "realtime_factor": round(1000 * CONTROL_DT_S / ms_per_tick, 2),
         "parts_ms_per_tick": {part: round(1000 * s / ticks, 3) for part, s in sorted(parts.items(), key=lambda kv: -kv[1])},
         "plays_ms_per_tick": [round(1000 * w / t, 3) for t, w, _, _ in plays],
-        "load_average": [round(x, 2) for x in os.getloadavg()], "cpus": os.cpu_count(), "params": params,
+        **machine(), "params": params,
     }))
     return 0
 

@@ -10,8 +10,9 @@ roles (their resets and steps, with their inputs) and every tick's commands and 
 SHA-256 of what each part returned in the play. ``replay`` builds fresh roles (or a fresh trial)
 and makes the same calls ``--repeat`` times, then prints a SHA-256 of what they returned and
 whether it is the play's (``same_as_captured``: the replay is the part as it ran in the chain),
-so a replay also tells whether a change of the part's code changed a float. The count of a part is that of ``--repeat 2`` less that of ``--repeat 1``
-(the same imports and the same first replay)::
+so a replay also tells whether a change of the part's code changed a float. The count of a part
+is that of ``--repeat 2`` less that of ``--repeat 1`` (the same imports and the same first
+replay)::
 
     PYTHONHASHSEED=0 valgrind --tool=callgrind .venv/bin/python tests/processes/step_replay.py \
         replay FILE --part localization --repeat 2

@@ -21,7 +21,7 @@ export NPY_DISABLE_CPU_FEATURES="X86_V4 AVX512_ICL AVX512_SPR" OPENBLAS_CORETYPE
 GRID="--trials 20 --seed 7 --scenarios midfield,wing --strategies qcbr,metric,reactive --single-process --jobs 1 --no-plots"
 mkdir -p "$OUT"
 names=()
-python_of() { local var="PY_$1"; echo "${!var:-$PY}"; }
+python_of() { printenv "PY_$1" || echo "$PY"; }  # any NAME, as before: one that is no shell identifier has no PY_NAME
 for tree in "$@"; do
   name=${tree%%=*}; dir=${tree#*=}
   (cd "$dir" && "$(python_of "$name")" -m compileall -q cross processes qcbr sim_bridge $( [ -d experiment ] && echo experiment) >/dev/null)

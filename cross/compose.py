@@ -3,7 +3,8 @@
 A compose file has a ``[zenoh]`` section (the hub, i.e. the manager's session, which every child
 connects to), a ``[run]`` section (run folder, mode, restart policy), a top-level ``[params]``
 table given to every process, generic ``[[process]]`` entries, and ``[[robots]]`` entries that
-expand into one process per (robot, role) from a module template. Unknown keys, missing fields
+expand into one process per (robot, role) from a module template, or one per robot
+(:mod:`cross.compose_processes`). Unknown keys, missing fields
 and bad values are refused with one line naming the file and the field (:class:`ComposeError`).
 
 ``--set key=value`` overrides any field by dotted path before validation; see :func:`apply_set`.
@@ -18,19 +19,17 @@ and presents its own credential: a role its team's, a ``[[process]]`` its ``user
 
 from __future__ import annotations
 
-import json
 import re
-import sys
 import tomllib
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import msgspec
 
-from cross import keys, links, security, tls
+from cross import links, security, tls
 from cross.config import COMPACT_RUNTIME, HUB, LOOPBACK_ANY_PORT, NUMERIC_ENV, SessionConfig
 # ComposeError, apply_set and toml_value are this module's interface too (re-exported).
-from cross.compose_check import check, heartbeat_of, manager_user, tokens_of
+from cross.compose_check import check, manager_user
 from cross.overrides import ComposeError, apply_set, interpolate, toml_value  # noqa: F401
 
 # Bounded above so that inf (TOML `inf`, or 1e400) and absurd waits are refused at load.
@@ -77,6 +76,9 @@ class Run(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     folder: str = "runs"  # each launch writes <folder>/<name>-<time>/
     mode: Literal["lockstep", "realtime"] = "lockstep"
     single_process: bool = False
+    # Without single_process: a process for each role of each robot, or one for each robot that
+    # holds its roles on one session (a robot's host then runs one process, not six).
+    process_per: Literal["role", "robot"] = "role"
     stop_timeout_s: PositiveSeconds = 3.0
     restart: Restart = msgspec.field(default_factory=Restart)
 
@@ -229,7 +231,7 @@ def _reachable(endpoint: str) -> str:
 def node_session(compose: Compose) -> SessionConfig:
     """The session settings the manager gives its children: peers of its hub, or clients of the
     hub with ``node_mode = "client"`` or in a secure launch (each child's credential is added per
-    process: :func:`processes`). Clients keep a robot's own traffic on its own hub, and tell no
+    process: :func:`cross.compose_processes.processes`). Clients keep a robot's own traffic on its own hub, and tell no
     other host of loopback endpoints it could not reach."""
     z = compose.zenoh
     hub = _links(compose, z.connect if z.mode == "client" else [_reachable(e) for e in z.listen])
@@ -245,106 +247,3 @@ def node_runtime_env(compose: Compose) -> dict[str, str]:
     """The children's runtime settings: NumPy's instruction set (:data:`cross.config.NUMERIC_ENV`)
     and zenoh's runtime as ``zenoh.node_runtime`` chooses; the manager's environment goes over them."""
     return {**NUMERIC_ENV, **({"ZENOH_RUNTIME": COMPACT_RUNTIME} if compose.zenoh.node_runtime == "compact" else {})}
-
-
-def _narrowest(compose: Compose, units: list[dict[str, Any]]) -> str:
-    """The narrowest user that may act for every one of ``units`` (one team's): one role's, one
-    robot's, else the team's."""
-    if not compose.zenoh.credentials:
-        return ""
-    robots = {unit["robot"] for unit in units}
-    robot = robots.pop() if len(robots) == 1 else None
-    role = units[0]["role"] if len(units) == 1 else None
-    return security.narrowest(compose.zenoh.credentials, units[0]["team"], robot, role)
-
-
-def _credential_env(compose: Compose, user: str) -> dict[str, str]:
-    if not compose.zenoh.credentials:
-        return {}
-    return {"CROSS_ZENOH_CREDENTIALS": str(security.credential_path(compose.zenoh.credentials, user))}
-
-
-def _role_params(compose: Compose, entry: Robots, role: str) -> dict[str, Any]:
-    return {"mode": compose.run.mode, **compose.params, **entry.params, **entry.role_params.get(role, {})}
-
-
-def role_units(compose: Compose) -> list[dict[str, Any]]:
-    """Every (team, robot, role) of the ``[[robots]]`` entries, with its module and params, in
-    file order: what :mod:`cross.multirole` runs in one process."""
-    return [
-        {"role": role, "module": entry.module.format(role=role), "team": entry.team, "robot": robot,
-         "params": _role_params(compose, entry, role)}
-        for entry in compose.robots
-        for robot in entry.robots
-        for role in entry.roles
-    ]
-
-
-def _roles_host(compose: Compose, specs: list[ProcessSpec]) -> ProcessSpec | None:
-    """The process that runs a single-process launch's roles itself: the first with
-    ``hosts_roles``, unless the launch is secure (each credential names one user, and the roles
-    present their team's)."""
-    if compose.zenoh.credentials:
-        return None
-    return next((spec for proc, spec in zip(compose.process, specs) if proc.hosts_roles), None)
-
-
-def process_params(compose: Compose, proc: Process) -> dict[str, Any]:
-    """What a ``[[process]]`` with a module gets as ``--params-json``."""
-    return {"mode": compose.run.mode, **compose.params, **proc.params}
-
-
-def finite(compose: Compose) -> bool:
-    """Whether the launch ends by itself: an ``exit_with`` process is given ``trials`` > 0."""
-    return any(proc.exit_with and process_params(compose, proc).get("trials", 0) > 0 for proc in compose.process)
-
-
-def _beats(tokens: list[str]) -> dict[str, str]:
-    return {heartbeat_of(token): token for token in tokens}
-
-
-def _unit_tokens(units: list[dict[str, Any]]) -> list[str]:
-    return [keys.liveliness_key(u["team"], u["robot"], u["role"]) for u in units]
-
-
-def _process_spec(compose: Compose, proc: Process) -> ProcessSpec:
-    python = sys.executable
-    if proc.module:
-        argv = [python, "-m", proc.module, "--params-json", json.dumps(process_params(compose, proc)), *proc.args]
-    else:
-        argv = [part.replace("{python}", python) for part in proc.command] + list(proc.args)
-    return ProcessSpec(
-        name=proc.name, argv=argv, env={**_credential_env(compose, proc.user), **proc.env},
-        exit_with=proc.exit_with, forward_stdout=proc.forward_stdout, heartbeat=proc.heartbeat,
-        restart=proc.restart or compose.run.restart.policy, beats=_beats(tokens_of(proc)), needed=proc.needed,
-    )
-
-
-def processes(compose: Compose) -> list[ProcessSpec]:
-    """The processes of a launch in start order: ``[[process]]`` entries, then the roles (one
-    process each; with ``run.single_process``, all inside the ``[[process]]`` that
-    ``hosts_roles``, or else in a single ``roles`` process). Each knows the heartbeat keys and
-    liveliness tokens of the nodes it runs."""
-    python = sys.executable
-    policy = compose.run.restart.policy
-    specs = [_process_spec(compose, proc) for proc in compose.process]
-    units = role_units(compose)
-    if compose.run.single_process and units:
-        host = _roles_host(compose, specs)
-        if host is not None:
-            host.argv += ["--units-json", json.dumps(units)]
-            host.beats = {**host.beats, **_beats(_unit_tokens(units))}
-        else:
-            specs.append(ProcessSpec(
-                name="roles", argv=[python, "-m", "cross.multirole", "--units-json", json.dumps(units)],
-                env=_credential_env(compose, _narrowest(compose, units)), restart=policy, beats=_beats(_unit_tokens(units)),
-            ))
-        return specs
-    for unit in units:
-        specs.append(ProcessSpec(
-            name=f"{unit['team']}-{unit['robot']}-{unit['role']}",
-            argv=[python, "-m", unit["module"], "--team", unit["team"], "--robot", str(unit["robot"]),
-                  "--params-json", json.dumps(unit["params"])],
-            env=_credential_env(compose, _narrowest(compose, [unit])), restart=policy, beats=_beats(_unit_tokens([unit])),
-        ))
-    return specs

@@ -105,15 +105,17 @@ def _check_names(compose: Compose, path: Path) -> None:
                 if (entry.team, robot, role) in seen:
                     raise ComposeError(f"{path}: {entry.team} robot {robot} runs {role} twice - at `$.robots`")
                 seen.add((entry.team, robot, role))
-    # A role's process is named team-robot-role (processes()): a [[process]] of that name would run beside it.
-    taken = {f"{team}-{robot}-{role}" for team, robot, role in seen} | ({"roles"} if compose.run.single_process else set())
+    # A role's process is named team-robot-role, a robot's team-robot (compose_processes): a [[process]]
+    # of that name would run beside it.
+    taken = {f"{team}-{robot}-{role}" for team, robot, role in seen} | {f"{team}-{robot}" for team, robot, _ in seen} \
+        | ({"roles"} if compose.run.single_process else set())
     for i, proc in enumerate(compose.process):
         if proc.name in taken:
             raise ComposeError(f"{path}: process name {proc.name!r} is that of a role's process - at `$.process[{i}].name`")
 
 
 def _check_trials(compose: Compose, path: Path) -> None:
-    """``trials`` decides whether a launch ends by itself (:func:`cross.compose.finite`): a
+    """``trials`` decides whether a launch ends by itself (:func:`cross.compose_processes.finite`): a
     whole number >= 0 wherever it is given."""
     tables = [("$.params", compose.params)]
     tables += [(f"$.process[{i}].params", proc.params) for i, proc in enumerate(compose.process)]

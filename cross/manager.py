@@ -26,7 +26,8 @@ import zenoh
 
 from cross import keys
 from cross.codec import Decoder, encode, encoding_of
-from cross.compose import Compose, ComposeError, finite, hub_session, node_runtime_env, node_session, processes
+from cross.compose import Compose, ComposeError, hub_session, node_runtime_env, node_session
+from cross.compose_processes import finite, processes
 from cross.config import to_env
 from cross.messages import Heartbeat, Status
 from cross.preflight import check_params, make_run_folder, other_manager

@@ -30,7 +30,8 @@ from typing import Any
 import zenoh
 
 from cross import keys
-from cross.compose import ROLE_MODULE, ROLE_PARAMS_CHECK, Compose, ComposeError, Robots, process_params, processes, role_units
+from cross.compose import ROLE_MODULE, ROLE_PARAMS_CHECK, Compose, ComposeError, Robots
+from cross.compose_processes import process_params, processes, role_units
 
 HOOK = "check_params"
 ROBOTS_HOOK = "check_robots_params"

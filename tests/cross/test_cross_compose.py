@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from cross import compose
+from cross import compose, compose_processes
 from cross.cli import main
 from cross.config import NUMERIC_ENV, free_port
 from cross_harness import DATA, child_env
@@ -24,7 +24,7 @@ def _argv_params(spec):
 
 
 def test_a_match_expands_into_the_simulator_then_one_process_per_robot_role():
-    specs = compose.processes(compose.load(MATCH))
+    specs = compose_processes.processes(compose.load(MATCH))
     assert specs[0].name == "sim" and specs[0].exit_with and specs[0].forward_stdout
     assert specs[0].argv[1:3] == ["-m", "sim_bridge.bridge"]
     assert _argv_params(specs[0]) == {"mode": "lockstep", "trials": 10, "scenario": "two_vs_two", "seed": 1}
@@ -38,18 +38,37 @@ def test_a_match_expands_into_the_simulator_then_one_process_per_robot_role():
 
 
 def test_single_process_runs_the_roles_inside_the_simulator_that_hosts_them():
-    specs = compose.processes(compose.load(SHIPPED_MATCH, ["run.single_process=true"]))
+    specs = compose_processes.processes(compose.load(SHIPPED_MATCH, ["run.single_process=true"]))
     assert [s.name for s in specs] == ["sim"]
     units = json.loads(specs[0].argv[specs[0].argv.index("--units-json") + 1])
     assert len(units) == 24 and units[0]["module"] == "processes.vision"
 
 
 def test_single_process_without_a_host_runs_the_roles_in_one_multirole_process_next_to_the_simulator():
-    specs = compose.processes(compose.load(MATCH, ["run.single_process=true"]))  # no process hosts them
+    specs = compose_processes.processes(compose.load(MATCH, ["run.single_process=true"]))  # no process hosts them
     assert [s.name for s in specs] == ["sim", "roles"]
     assert "--units-json" not in specs[0].argv
     units = json.loads(specs[1].argv[specs[1].argv.index("--units-json") + 1])
     assert len(units) == 24 and specs[1].argv[1:3] == ["-m", "cross.multirole"]
+
+
+def test_a_process_per_robot_runs_each_robots_roles_in_one_multirole_process_of_its_own():
+    specs = compose_processes.processes(compose.load(MATCH, ['run.process_per="robot"']))
+    assert [s.name for s in specs] == ["sim", "blue-1", "blue-2", "red-1", "red-2"]
+    assert "--units-json" not in specs[0].argv
+    for spec in specs[1:]:
+        team, robot = spec.name.split("-")
+        units = json.loads(spec.argv[spec.argv.index("--units-json") + 1])
+        assert spec.argv[1:3] == ["-m", "cross.multirole"]
+        assert [u["role"] for u in units] == ["vision", "localization", "decision", "planning", "control", "communication"]
+        assert {(u["team"], u["robot"]) for u in units} == {(team, int(robot))}
+        assert sorted(spec.beats.values()) == sorted(f"@cross/lv/{team}/{robot}/{u['role']}" for u in units)
+    by_name = {s.name: s for s in specs}
+    red_1 = json.loads(by_name["red-1"].argv[by_name["red-1"].argv.index("--units-json") + 1])
+    assert {u["role"]: u["params"]["strategy"] for u in red_1}["decision"] == "goalie"
+    # single_process puts every role in one process whatever process_per says
+    single = compose_processes.processes(compose.load(MATCH, ['run.process_per="robot"', "run.single_process=true"]))
+    assert [s.name for s in single] == ["sim", "roles"]
 
 
 @pytest.mark.parametrize(
@@ -86,6 +105,9 @@ def test_set_overrides_the_field_its_dotted_path_names(item, check):
         ("[run\n", "not valid TOML"),
         ("[[process]]\nname = 'blue-1-vision'\ncommand = ['true']\n[[robots]]\nteam = 'blue'\nrobots = [1]\n"
          "roles = ['vision']\n", "`$.process[0].name`"),  # the name of a role's process
+        ("[[process]]\nname = 'blue-1'\ncommand = ['true']\n[[robots]]\nteam = 'blue'\nrobots = [1]\n"
+         "roles = ['vision']\n", "`$.process[0].name`"),  # the name of a robot's process
+        ("[run]\nprocess_per = 'team'\n", "`$.run.process_per`"),  # bad value
     ],
 )
 def test_a_bad_compose_file_is_one_line_naming_file_and_field_with_exit_code_2(tmp_path, capsys, text, field):

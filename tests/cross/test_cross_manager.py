@@ -11,7 +11,7 @@ import time
 
 import pytest
 
-from cross import codec, compose, keys
+from cross import codec, compose, compose_processes, keys
 from cross.config import SessionConfig, free_port
 from cross.messages import Pose
 from cross.session import open_session
@@ -182,11 +182,11 @@ def test_a_fatal_role_ends_a_finite_launch_with_one_line_naming_it(launch):
 
 def test_only_a_finite_launch_ends_on_a_fatal_process_it_needs(tmp_path):
     loaded = compose.load(DATA / "fatal_role.toml")
-    assert compose.finite(loaded) and all(spec.needed for spec in compose.processes(loaded))
-    assert not compose.finite(compose.load(DATA / "fatal_role.toml", ["trials=0"]))
-    assert not compose.finite(compose.load(DATA / "crashloop.toml"))
+    assert compose_processes.finite(loaded) and all(spec.needed for spec in compose_processes.processes(loaded))
+    assert not compose_processes.finite(compose.load(DATA / "fatal_role.toml", ["trials=0"]))
+    assert not compose_processes.finite(compose.load(DATA / "crashloop.toml"))
     spared = compose.load(DATA / "fatal_role.toml", ["process.trials.needed=false"])
-    assert [spec.needed for spec in compose.processes(spared)] == [False, True]
+    assert [spec.needed for spec in compose_processes.processes(spared)] == [False, True]
 
 
 ONE_ROBOT = DATA.parents[1] / "security" / "data" / "one_robot.toml"

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from cross import cli, compose
+from cross import cli, compose, compose_processes
 
 from deploy_files import ETC, INSTALLED_CROSS, ROOT, SYSTEMD, env_file, exec_start, unit_settings
 
@@ -89,7 +89,7 @@ def test_the_robot_unit_launches_the_robot_its_environment_file_names_with_the_h
     # another team's robot is the same unit with another environment file
     red = _robot_launch({"CROSS_TEAM": "red", "CROSS_ROBOT": "3", "CROSS_HUB": "tcp/10.77.0.9:7447"}, "red-3")
     assert [(r.team, r.robots) for r in red.robots] == [("red", [3])] and red.zenoh.connect == ["tcp/10.77.0.9:7447"]
-    assert compose.processes(red)[0].name == "red-3-vision"
+    assert compose_processes.processes(red)[0].name == "red-3-vision"
 
 
 def test_the_sim_unit_launches_the_team_hub_where_its_environment_file_says_for_its_trials():

@@ -52,12 +52,13 @@ def test_qcbr_scores_against_an_absent_goalkeeper_with_every_role_in_its_own_pro
 
 
 @pytest.mark.slow
-@pytest.mark.timeout(300)
+@pytest.mark.timeout(400)
 def test_a_seeded_trial_plays_the_same_in_multi_process_and_single_process_modes(tmp_path) -> None:
-    # single: the roles inside the simulator's process; beside: in one process next to it
+    # robot: each robot's roles in a process of its own; single: the roles inside the simulator's
+    # process; beside: in one process next to it
     played = {}
-    for mode, single, extra in (("multi", False, ()), ("single", True, ()),
-                                ("beside", True, ("process.sim.hosts_roles=false",))):
+    for mode, single, extra in (("multi", False, ()), ("robot", False, ('run.process_per="robot"',)),
+                                ("single", True, ()), ("beside", True, ("process.sim.hosts_roles=false",))):
         record_dir = tmp_path / f"truth-{mode}"
         launch = run_launch(DATA / "no_goalie.toml", tmp_path / mode, *TWIN_TRIAL, *STRICT_LOCKSTEP, *extra,
                             f'sim.record_dir="{record_dir}"', single_process=single, timeout_s=140.0)
@@ -66,5 +67,5 @@ def test_a_seeded_trial_plays_the_same_in_multi_process_and_single_process_modes
         (recording,) = record_dir.glob("truth-*.jsonl")
         played[mode] = (result["outcome"], result["t_outcome_s"], truth_digest(recording))
         logs = {log.stem for log in (tmp_path / mode).glob("runs/*/*.log")} - {"manager"}
-        assert len(logs) == {"multi": 19, "single": 1, "beside": 2}[mode], logs  # 18 roles and the simulator
-    assert played["multi"] == played["single"] == played["beside"]
+        assert len(logs) == {"multi": 19, "robot": 4, "single": 1, "beside": 2}[mode], logs  # 18 roles (3 robots), the simulator
+    assert played["multi"] == played["robot"] == played["single"] == played["beside"]

@@ -34,7 +34,7 @@ def test_a_cells_settings_reach_the_bridge_and_the_blue_decisions(tmp_path):
 
 
 def test_a_cell_s_role_parameter_reaches_that_role_of_the_blue_robots_only(tmp_path):
-    from cross.compose import role_units
+    from cross.compose_processes import role_units
 
     plan = Plan(compose=MATCH, out=tmp_path, scenarios=["midfield"], strategies=["qcbr"], trials=2)
     cell = Cell("midfield", "qcbr:localization.adaptive=true:frame=body", 1.0, 56, None)
@@ -126,7 +126,7 @@ def test_a_scenario_given_as_a_file_is_launched_from_the_file_and_recorded_by_it
 
 
 def test_the_plan_s_role_parameters_reach_every_cell_and_name_its_scene(tmp_path):
-    from cross.compose import role_units
+    from cross.compose_processes import role_units
     from experiment.results import scene_of, trial_key
 
     plan = Plan(compose=MATCH, out=tmp_path, scenarios=["midfield"], strategies=["qcbr", "reactive:localization.robust=false"],

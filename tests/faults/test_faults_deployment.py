@@ -37,13 +37,13 @@ def test_a_secure_match_across_namespaces_survives_a_cut_link_and_a_lossy_one(tm
 
 
 def test_a_robot_stack_is_clients_of_its_own_hub_which_links_to_the_team_hub(tmp_path):
-    from cross import compose, security
+    from cross import compose, compose_processes, security
 
     loaded = compose.load(ROBOT, ["run.name=blue-2", "robots.blue.robots=[2]", 'zenoh.connect=["tcp/10.77.0.1:7447"]'])
     hub, node = compose.hub_session(loaded), compose.node_session(loaded)
     assert (hub.mode, hub.listen, hub.connect) == ("router", ["tcp/127.0.0.1:7447"], ["tcp/10.77.0.1:7447"])
     assert (node.mode, node.listen, node.connect) == ("client", [], ["tcp/127.0.0.1:7447"])
-    assert [spec.name for spec in compose.processes(loaded)][0] == "blue-2-vision"
+    assert [spec.name for spec in compose_processes.processes(loaded)][0] == "blue-2-vision"
     creds = tmp_path / "creds"
     security.make_credentials(creds, ["blue"])
     secure = compose.hub_session(compose.load(ROBOT, [f'zenoh.credentials="{creds}"']))

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from cross import codec, compose, security
+from cross import codec, compose, compose_processes, security
 from cross.messages import Pose
 from cross.session import open_session
 from security_harness import Heard, client_config, free_port, wait_for
@@ -33,7 +33,7 @@ def test_a_secure_compose_makes_every_child_a_client_with_its_own_credential(cre
     hub = compose.hub_session(loaded)
     assert hub.users == str(security.users_path(creds)) and hub.access_control["default_permission"] == "deny"
     assert hub.credentials == "", "a hub that connects nowhere presents no credential"
-    by_name = {spec.name: spec.env["CROSS_ZENOH_CREDENTIALS"] for spec in compose.processes(loaded)}
+    by_name = {spec.name: spec.env["CROSS_ZENOH_CREDENTIALS"] for spec in compose_processes.processes(loaded)}
     assert by_name == {"blue-1-echo": str(creds / "blue.cred"), "blue-2-echo": str(creds / "blue.cred"),
                        "red-1-ticker": str(creds / "red.cred")}
 
@@ -51,7 +51,7 @@ def test_a_secure_single_process_keeps_the_roles_out_of_a_simulator_that_would_h
     path = tmp_path / "c.toml"
     path.write_text('[[process]]\nname = "sim"\nmodule = "sim_bridge.bridge"\nuser = "sim"\nhosts_roles = true\n'
                     '[[robots]]\nteam = "blue"\nrobots = [1]\nroles = ["vision"]\n')
-    specs = compose.processes(compose.load(path, [f'zenoh.credentials="{creds}"', "run.single_process=true"]))
+    specs = compose_processes.processes(compose.load(path, [f'zenoh.credentials="{creds}"', "run.single_process=true"]))
     assert [spec.name for spec in specs] == ["sim", "roles"] and "--units-json" not in specs[0].argv
     assert specs[1].env["CROSS_ZENOH_CREDENTIALS"] == str(creds / "blue.cred")  # not the simulator's
 

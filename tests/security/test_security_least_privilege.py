@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from cross import compose, keys, security
+from cross import compose, compose_processes, keys, security
 from cross.session import open_session
 from security_harness import Heard, arrives, client_config, free_port, hub_config, until_heard, wait_for
 
@@ -83,8 +83,12 @@ def test_a_role_declares_only_its_own_token_and_reads_its_robot_and_the_team_cha
 def test_a_secure_launch_gives_each_role_process_its_own_credential_when_the_folder_has_one(members):
     folder, _ = members
     loaded = compose.load(ROOT / "compose" / "match.toml", [f'zenoh.credentials="{folder}"'])
-    env = {spec.name: spec.env.get("CROSS_ZENOH_CREDENTIALS", "") for spec in compose.processes(loaded)}
+    env = {spec.name: spec.env.get("CROSS_ZENOH_CREDENTIALS", "") for spec in compose_processes.processes(loaded)}
     assert env["blue-1-vision"].endswith("blue-1-vision.cred")
     assert env["blue-2-control"].endswith("blue-2-control.cred")
     assert env["blue-1-decision"].endswith("blue-1.cred"), "no role user made for decision: the robot's"
     assert env["red-1-vision"].endswith("red.cred"), "a team made without robots keeps its team user"
+    per_robot = compose.load(ROOT / "compose" / "match.toml", [f'zenoh.credentials="{folder}"', 'run.process_per="robot"'])
+    env = {spec.name: spec.env.get("CROSS_ZENOH_CREDENTIALS", "") for spec in compose_processes.processes(per_robot)}
+    assert env["blue-1"].endswith("blue-1.cred"), "a robot's process presents the robot's credential"
+    assert env["red-2"].endswith("red.cred"), "a team made without robots keeps its team user"

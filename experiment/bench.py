@@ -1,14 +1,17 @@
 """``python -m experiment bench [--json]``: how fast a whole match runs, and how late its commands are.
 
 One seeded trial of ``compose/match.toml`` (the simulator, two blue attackers, the red goalkeeper
-and defender: 24 role processes, lockstep) is played through ``cross launch`` twice in the same
-run: every role in its own process, then ``--single-process``. A probe session on the launch's hub
+and defender: 24 roles, lockstep) is played through ``cross launch`` three times in the same run
+(:data:`LAYOUTS`): every role in its own process; each robot's roles in one process of its own
+(``run.process_per = "robot"``); then ``--single-process``. A probe session on the launch's hub
 hears every clock beat, camera frame and command:
 
-- ``multi_process_realtime_factor``, ``single_process_realtime_factor``: simulated seconds per
-  wall-clock second, from the first beat after start-up (tick 1) to the last one;
+- ``multi_process_realtime_factor``, ``robot_process_realtime_factor``,
+  ``single_process_realtime_factor``: simulated seconds per wall-clock second, from the first beat
+  after start-up (tick 1) to the last one;
 - ``camera_to_command_ms``: per robot and tick, from the bridge's stamp on the camera frame to the
-  control role's stamp on the command for the same tick (p50, p95, max), per mode;
+  control role's stamp on the command for the same tick (p50, p95, max), of every role in its own
+  process, and ``robot_process_camera_to_command_ms`` and ``single_process_camera_to_command_ms``;
 - ``launch_s``: wall time of each launch, split into start-up (until tick 1), play and stop (last
   beat until the manager exited);
 - ``cpu_s_per_sim_s``: CPU seconds that the launch's processes (manager, bridge, roles) used per
@@ -199,24 +202,26 @@ def trials_per_hour(seed: int, compose: Path = MATCH, grid: dict | None = None) 
     return runner.throughput.figures()
 
 
+#: The launch layouts the bench plays, in order: whether single-process, and their overrides.
+LAYOUTS = {"multi_process": (False, ()), "robot_process": (False, ('run.process_per="robot"',)),
+           "single_process": (True, ())}
+
+
 def bench(seed: int, trial: int, sets: Sequence[str] = ()) -> dict:
-    """Both modes on the same seeded trial, one after the other, then the throughput grid."""
-    multi = play(seed, trial, False, sets)
-    single = play(seed, trial, True, sets)
+    """Every layout on the same seeded trial, one after the other, then the throughput grid."""
+    played = {name: play(seed, trial, single, [*layout_sets, *sets]) for name, (single, layout_sets) in LAYOUTS.items()}
+    multi = played["multi_process"]
     throughput = trials_per_hour(seed)
     return {
         "trials_per_hour": throughput["trials_per_hour"],
         "throughput": throughput,
-        "multi_process_realtime_factor": multi["realtime_factor"],
-        "single_process_realtime_factor": single["realtime_factor"],
+        **{f"{name}_realtime_factor": figures["realtime_factor"] for name, figures in played.items()},
         "camera_to_command_ms": multi["camera_to_command_ms"],
-        "single_process_camera_to_command_ms": single["camera_to_command_ms"],
-        "launch_s": {"multi_process": multi["launch_s"], "single_process": single["launch_s"]},
-        "cpu_s_per_sim_s": {"multi_process": multi["cpu_s_per_sim_s"], "single_process": single["cpu_s_per_sim_s"]},
-        "cpu_bound_realtime_factor": {"multi_process": multi["cpu_bound_realtime_factor"],
-                                      "single_process": single["cpu_bound_realtime_factor"]},
-        "same_outcome": (multi["result"]["outcome"], multi["result"]["t_outcome_s"])
-                        == (single["result"]["outcome"], single["result"]["t_outcome_s"]),
+        **{f"{name}_camera_to_command_ms": figures["camera_to_command_ms"]
+           for name, figures in played.items() if name != "multi_process"},
+        **{what: {name: figures[what] for name, figures in played.items()}
+           for what in ("launch_s", "cpu_s_per_sim_s", "cpu_bound_realtime_factor")},
+        "same_outcome": len({(f["result"]["outcome"], f["result"]["t_outcome_s"]) for f in played.values()}) == 1,
         "trial": {k: multi["result"][k] for k in ("scenario", "seed", "trial", "outcome", "t_outcome_s")},
         "sets": list(sets),
         **machine(),
@@ -232,12 +237,12 @@ def machine() -> dict:
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m experiment bench``."""
     p = argparse.ArgumentParser(prog="python -m experiment bench",
-                                description="Match speed in both modes, camera-to-command latency, trials per hour.")
+                                description="Match speed in each layout, camera-to-command latency, trials per hour.")
     p.add_argument("--json", action="store_true", help="one line of JSON")
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--trial", type=int, default=0)
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="a cross launch override for both launches (not the throughput grid), "
+                   help="a cross launch override for every launch (not the throughput grid), "
                         "e.g. zenoh.node_mode=client")
     args = p.parse_args(argv)
     figures = bench(args.seed, args.trial, args.set)

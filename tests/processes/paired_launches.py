@@ -6,13 +6,16 @@ CPU per simulated second within a round; two launches of 25 processes on two cor
 other, so the absolute figures are higher than a launch's alone.
 
     .venv/bin/python tests/processes/paired_launches.py --rounds 4 [--alone] [--single-process] \\
-        NAME=CLONE NAME=CLONE
+        [--set NAME:KEY=VALUE ...] NAME=CLONE NAME=CLONE
 
 With ``--alone`` each round plays the trees one after the other instead, each with the machine to
 itself: the figures a launch has alone, at the cost of the host's moment changing between them.
 The order alternates from round to round: a tree played against itself this way, eight rounds
 always in the same order, played the second time 1.196× faster at the median.
 ``--single-process`` plays the bench's single-process trial (``play(1, 0, True)``) instead.
+``--set NAME:KEY=VALUE`` gives tree NAME's launches a ``cross launch --set`` override: one tree
+played in two layouts, ``role=CLONE robot=CLONE --set 'robot:run.process_per="robot"'``, or
+the baseline's layout against another of today's.
 
 Both trees run on this checkout's ``.venv``; an environment variable ``PY_NAME`` gives tree NAME
 an interpreter of its own (a venv with the same packages), as for ``paired_grids.sh``.
@@ -37,7 +40,7 @@ from pathlib import Path
 
 PYTHON = Path(__file__).resolve().parents[2] / ".venv" / "bin" / "python"
 BENCHES = ("experiment", "processes")  # where a tree has its bench: today's, the baseline's
-PLAY = ("import json; from {}.bench import play; figures = play(1, 0, {}); "
+PLAY = ("import json; from {}.bench import play; figures = play(1, 0, {}, {!r}); "
         "figures.pop('result'); print(json.dumps(figures))")
 
 
@@ -51,19 +54,28 @@ def _tree(text: str) -> tuple[str, Path, str]:
     return name, Path(path).resolve(), bench
 
 
-def _round(trees: list[tuple[str, Path, str]], scratch: Path, alone: bool, single_process: bool) -> dict[str, dict]:
+def _override(text: str) -> tuple[str, str]:
+    """``NAME:KEY=VALUE``: the tree, and a ``cross launch --set`` override for its launches."""
+    name, sep, item = text.partition(":")
+    if not sep or not name or "=" not in item:
+        raise argparse.ArgumentTypeError(f"expected NAME:KEY=VALUE, got {text!r}")
+    return name, item
+
+
+def _round(trees: list[tuple[str, Path, str]], scratch: Path, alone: bool, single_process: bool,
+           sets: dict[str, list[str]]) -> dict[str, dict]:
     """One bench trial of every tree, started together (or, ``alone``, one after the other); each
     tree's figures."""
     if alone:
         return {name: figures for tree in trees
-                for name, figures in _round([tree], scratch, False, single_process).items()}
+                for name, figures in _round([tree], scratch, False, single_process, sets).items()}
     running = []
     for name, path, bench in trees:
         tmp = scratch / name
         tmp.mkdir(exist_ok=True)
         env = dict(os.environ, PYTHONPATH=str(path), TMPDIR=str(tmp))
         errors = (tmp / "stderr").open("w+")
-        play = [os.environ.get(f"PY_{name}", str(PYTHON)), "-c", PLAY.format(bench, single_process)]
+        play = [os.environ.get(f"PY_{name}", str(PYTHON)), "-c", PLAY.format(bench, single_process, sets.get(name, []))]
         running.append((name, errors, subprocess.Popen(play, cwd=path, env=env, text=True,
                                                        stdout=subprocess.PIPE, stderr=errors)))
     figures = {}
@@ -86,16 +98,25 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--rounds", type=int, default=4, help="pairs of launches, one after the other (default 4)")
     parser.add_argument("--alone", action="store_true", help="play the trees one after the other, not together")
     parser.add_argument("--single-process", action="store_true", help="the bench's single-process trial instead")
+    parser.add_argument("--set", action="append", default=[], type=_override, metavar="NAME:KEY=VALUE",
+                        help="a cross launch override for tree NAME's launches (repeatable), e.g. "
+                             'current:run.process_per="robot"')
     parser.add_argument("trees", nargs=2, type=_tree, metavar="NAME=CLONE")
     args = parser.parse_args(argv)
     if args.rounds < 1:
         parser.error(f"--rounds: expected at least 1, got {args.rounds}")
+    names = [name for name, *_ in args.trees]
+    sets: dict[str, list[str]] = {}
+    for name, item in args.set:
+        if name not in names:
+            parser.error(f"--set {name}:{item}: {name!r} is not one of the trees ({', '.join(names)})")
+        sets.setdefault(name, []).append(item)
     (first, *_), (second, *_) = args.trees
     rounds = []
     with tempfile.TemporaryDirectory(prefix="paired-launches-") as scratch:
         for index in range(args.rounds):
             order = args.trees[::-1] if args.alone and index % 2 else args.trees
-            figures = _round(order, Path(scratch), args.alone, args.single_process)
+            figures = _round(order, Path(scratch), args.alone, args.single_process, sets)
             rounds.append(figures)
             print(json.dumps({"round": index, **figures}), flush=True)
     ratios = [round(r[second]["cpu_s_per_sim_s"] / r[first]["cpu_s_per_sim_s"], 3) for r in rounds]

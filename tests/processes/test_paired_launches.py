@@ -40,10 +40,22 @@ def test_alone_the_trees_play_in_turns_and_the_speed_ratio_is_printed() -> None:
         assert summary["realtime_b_over_a"][index] == round(speed, 3)
 
 
+def test_a_tree_s_overrides_reach_its_launches_only() -> None:
+    # the same tree, its second name with a process per robot: five processes play in a third of
+    # the CPU of twenty-five (docs/performance.md, "A process per robot"), well apart on any host
+    done = subprocess.run([sys.executable, str(SCRIPT), "--rounds", "1", "--alone", "--set", 'robot:run.process_per="robot"',
+                           f"role={REPO}", f"robot={REPO}"], capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
+    summary = json.loads(done.stdout.splitlines()[-1])
+    assert summary["cpu_robot_over_role"][0] < 0.7, summary
+
+
 @pytest.mark.parametrize("argv, named", [
     (["a=/nonexistent", f"b={REPO}"], "a=/nonexistent"),
     ([f"{REPO}", f"b={REPO}"], str(REPO)),
     (["--rounds", "0", f"a={REPO}", f"b={REPO}"], "--rounds"),
+    (["--set", "c:trials=2", f"a={REPO}", f"b={REPO}"], "'c' is not one of the trees"),
+    (["--set", "a-trials", f"a={REPO}", f"b={REPO}"], "NAME:KEY=VALUE"),
 ])
 def test_bad_trees_and_counts_are_refused_before_anything_starts(argv: list[str], named: str) -> None:
     done = subprocess.run([sys.executable, str(SCRIPT), *argv], capture_output=True, text=True, timeout=60)

@@ -275,6 +275,15 @@ def _roles(spec: str) -> str:
     return spec
 
 
+def _layout(plan) -> str:
+    """How the grid's launches ran the roles, in the report's words."""
+    from cross.compose import load
+
+    if plan.single_process:
+        return "single-process"
+    return f"one process per {load(plan.compose).run.process_per}"
+
+
 def _commit() -> str:
     """The source's git commit, for the report (empty outside a git work tree)."""
     try:
@@ -369,7 +378,7 @@ def _report(plan, runner, console, plots: bool, learning=None) -> None:
         shown = learning_report.names(learning.cells)
         records = [msgspec.structs.replace(r, strategy=shown.get(r.strategy, r.strategy)) for r in records]
     summary = {**report.summarise(records), **extra}
-    summary["run"] = {"plan": msgspec.to_builtins(plan, enc_hook=str), "commit": _commit(),
+    summary["run"] = {"plan": msgspec.to_builtins(plan, enc_hook=str), "layout": _layout(plan), "commit": _commit(),
                       "finished_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
                       "throughput": runner.throughput.figures()}
     report.write(summary, plan.out)

@@ -316,7 +316,7 @@ def markdown(summary: dict) -> str:
     md = []
     if "run" in summary:
         plan = summary["run"]["plan"]
-        md += [f'Seed {plan["seed"]}, {"single-process" if plan["single_process"] else "one process per role"}, '
+        md += [f'Seed {plan["seed"]}, {summary["run"]["layout"]}, '
                f'lockstep; commit {summary["run"]["commit"] or "unknown"}; finished {summary["run"]["finished_utc"]}.', ""]
     for title, head, rows in tables(summary):
         md += [f"### {title}", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]

@@ -144,3 +144,14 @@ def test_a_full_disk_ends_the_run_with_one_line_and_keeps_what_was_written(full_
     assert "Traceback" not in done.stderr
     assert (out / "trials.jsonl").exists()  # the log is there, whole lines only, for a rerun to go on
     assert all(line.endswith("\n") for line in (out / "trials.jsonl").read_text().splitlines(keepends=True))
+
+
+def test_the_report_names_the_layout_the_launches_ran_the_roles_in(tmp_path):
+    from experiment.run import Plan
+
+    per_robot = tmp_path / "per_robot.toml"
+    per_robot.write_text(MATCH.read_text().replace("[run]\n", '[run]\nprocess_per = "robot"\n', 1))
+    grid = {"out": tmp_path, "scenarios": ["midfield"], "strategies": ["qcbr"], "trials": 1}
+    assert cli._layout(Plan(compose=MATCH, **grid)) == "one process per role"
+    assert cli._layout(Plan(compose=per_robot, **grid)) == "one process per robot"
+    assert cli._layout(Plan(compose=per_robot, single_process=True, **grid)) == "single-process"

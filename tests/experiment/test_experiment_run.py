@@ -94,6 +94,7 @@ def test_killed_experiment_resumes_without_losing_or_repeating_a_trial(tmp_path)
         assert 0.0 <= row["ci95"][0] <= row["ci95"][1] <= 1.0 and row["retrieval_us_median"] > 0
     assert "midfield@noise=1,cases=56" in report["speed_ratio"]
     assert report["run"]["plan"]["trials"] == 2 and report["run"]["plan"]["single_process"] is True
+    assert report["run"]["layout"] == "single-process" and "Seed 1, single-process, " in (out / "report.md").read_text()
     throughput = report["run"]["throughput"]  # this run's own trials: the ones the kill left
     assert throughput["trials"] == 4 - kept.count(b"\n") and throughput["trials_per_hour"] > 0
     assert throughput["cpu_s_per_sim_s"] > 0 and throughput["cpu_source"] == "getrusage(RUSAGE_CHILDREN)"

@@ -4,8 +4,8 @@ A compose file has a ``[zenoh]`` section (the hub, i.e. the manager's session, w
 connects to), a ``[run]`` section (run folder, mode, restart policy), a top-level ``[params]``
 table given to every process, generic ``[[process]]`` entries, and ``[[robots]]`` entries that
 expand into one process per (robot, role) from a module template, or one per robot
-(:mod:`cross.compose_processes`). Unknown keys, missing fields
-and bad values are refused with one line naming the file and the field (:class:`ComposeError`).
+(:mod:`cross.compose_processes`). Unknown keys, missing fields and bad values are refused with
+one line naming the file and the field (:class:`ComposeError`).
 
 ``--set key=value`` overrides any field by dotted path before validation; see :func:`apply_set`.
 
@@ -231,8 +231,8 @@ def _reachable(endpoint: str) -> str:
 def node_session(compose: Compose) -> SessionConfig:
     """The session settings the manager gives its children: peers of its hub, or clients of the
     hub with ``node_mode = "client"`` or in a secure launch (each child's credential is added per
-    process: :func:`cross.compose_processes.processes`). Clients keep a robot's own traffic on its own hub, and tell no
-    other host of loopback endpoints it could not reach."""
+    process: :func:`cross.compose_processes.processes`). Clients keep a robot's own traffic on its
+    own hub, and tell no other host of loopback endpoints it could not reach."""
     z = compose.zenoh
     hub = _links(compose, z.connect if z.mode == "client" else [_reachable(e) for e in z.listen])
     best_effort = list(links.BEST_EFFORT_KEYS) if z.best_effort_udp else []

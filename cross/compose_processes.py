@@ -86,30 +86,30 @@ def _process_spec(compose: Compose, proc: Process) -> ProcessSpec:
     )
 
 
+def _multirole(compose: Compose, name: str, units: list[dict[str, Any]]) -> ProcessSpec:
+    """A ``cross.multirole`` process named ``name`` running ``units`` on one session, with the
+    narrowest credential that may act for all of them."""
+    return ProcessSpec(
+        name=name, argv=[sys.executable, "-m", "cross.multirole", "--units-json", json.dumps(units)],
+        env=_credential_env(compose, _narrowest(compose, units)), restart=compose.run.restart.policy,
+        beats=_beats(_unit_tokens(units)),
+    )
+
+
 def _robot_processes(compose: Compose, units: list[dict[str, Any]]) -> list[ProcessSpec]:
-    """One ``cross.multirole`` process for each robot, named ``<team>-<robot>``, with its roles
-    in file order."""
+    """One process for each robot, named ``<team>-<robot>``, with its roles in file order."""
     robots: dict[tuple[str, int], list[dict[str, Any]]] = {}
     for unit in units:
         robots.setdefault((unit["team"], unit["robot"]), []).append(unit)
-    return [
-        ProcessSpec(
-            name=f"{team}-{robot}", argv=[sys.executable, "-m", "cross.multirole", "--units-json", json.dumps(own)],
-            env=_credential_env(compose, _narrowest(compose, own)), restart=compose.run.restart.policy,
-            beats=_beats(_unit_tokens(own)),
-        )
-        for (team, robot), own in robots.items()
-    ]
+    return [_multirole(compose, f"{team}-{robot}", own) for (team, robot), own in robots.items()]
 
 
 def processes(compose: Compose) -> list[ProcessSpec]:
     """The processes of a launch in start order: ``[[process]]`` entries, then the roles (one
     process each, or one for each robot with ``run.process_per = "robot"``; with
     ``run.single_process``, all inside the ``[[process]]`` that ``hosts_roles``, or else in a
-    single ``roles`` process). Each knows the heartbeat keys and
-    liveliness tokens of the nodes it runs."""
-    python = sys.executable
-    policy = compose.run.restart.policy
+    single ``roles`` process). Each knows the heartbeat keys and liveliness tokens of the nodes
+    it runs."""
     specs = [_process_spec(compose, proc) for proc in compose.process]
     units = role_units(compose)
     if compose.run.single_process and units:
@@ -118,13 +118,11 @@ def processes(compose: Compose) -> list[ProcessSpec]:
             host.argv += ["--units-json", json.dumps(units)]
             host.beats = {**host.beats, **_beats(_unit_tokens(units))}
         else:
-            specs.append(ProcessSpec(
-                name="roles", argv=[python, "-m", "cross.multirole", "--units-json", json.dumps(units)],
-                env=_credential_env(compose, _narrowest(compose, units)), restart=policy, beats=_beats(_unit_tokens(units)),
-            ))
+            specs.append(_multirole(compose, "roles", units))
         return specs
     if compose.run.process_per == "robot":
         return specs + _robot_processes(compose, units)
+    python, policy = sys.executable, compose.run.restart.policy
     for unit in units:
         specs.append(ProcessSpec(
             name=f"{unit['team']}-{unit['robot']}-{unit['role']}",

@@ -41,13 +41,12 @@ def test_alone_the_trees_play_in_turns_and_the_speed_ratio_is_printed() -> None:
 
 
 def test_a_tree_s_overrides_reach_its_launches_only() -> None:
-    # the same tree, its second name with a process per robot: five processes play in a third of
-    # the CPU of twenty-five (docs/performance.md, "A process per robot"), well apart on any host
-    done = subprocess.run([sys.executable, str(SCRIPT), "--rounds", "1", "--alone", "--set", 'robot:run.process_per="robot"',
-                           f"role={REPO}", f"robot={REPO}"], capture_output=True, text=True, timeout=600)
-    assert done.returncode == 0, done.stderr[-2000:]
-    summary = json.loads(done.stdout.splitlines()[-1])
-    assert summary["cpu_robot_over_role"][0] < 0.7, summary
+    # an override its compose file refuses fails the one tree's launch, after the other's played
+    # (the same two trees without it play: the tests above)
+    done = subprocess.run([sys.executable, str(SCRIPT), "--rounds", "1", "--alone", "--set", "b:run.process_per=team",
+                           f"a={REPO}", f"b={REPO}"], capture_output=True, text=True, timeout=600)
+    assert done.returncode != 0 and "b's bench trial failed" in done.stderr, done.stderr
+    assert "a's bench trial failed" not in done.stderr
 
 
 @pytest.mark.parametrize("argv, named", [
